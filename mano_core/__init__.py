@@ -1,0 +1,25 @@
+"""mano_core: MANO hand models in numpy — loading, forward evaluation and mirroring.
+
+Quick use::
+
+    import mano_core as mc
+    right = mc.load("MANO_RIGHT.pkl", side="right")
+    left = mc.mirror(right)
+    out = right.forward(betas, hand_pose)        # out.vertices (B, V, 3), out.joints (B, 16, 3)
+"""
+
+from . import lbs, naming
+from .audit import AuditReport, FieldReport, audit
+from .default import DEFAULT_RIGHT_PATH, default_model
+from .errors import ModelFormatError, SideWarning
+from .formats import load, save, side_from_skeleton
+from .mirror import M, mirror, mirror_points, mirror_pose
+from .model import ForwardOutput, HandModel
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AuditReport", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "M",
+    "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
+    "mirror_points", "mirror_pose", "naming", "save", "side_from_skeleton", "__version__",
+]

@@ -1,0 +1,143 @@
+"""The MANO forward model as pure functions over numpy arrays.
+
+Glossary of shapes
+------------------
+B   batch size
+V   vertices (778 for MANO)
+F   faces
+J   joints (16: wrist and 3 per finger)
+S   shape components (10 for MANO)
+P   pose features, 9 (J - 1) = 135
+
+Conventions follow smplx's MANO layer (``use_pca=False``, ``flat_hand_mean=True``): axis-angle
+poses, pose feature ``9 (k - 1) + 3 i + j`` = ``(R_k - I)[i, j]``, metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "rodrigues",
+    "pose_features",
+    "blend_shapes",
+    "rigid_transforms",
+    "skin",
+    "chain_levels",
+]
+
+
+def rodrigues(aa: np.ndarray) -> np.ndarray:
+    """Rotation matrices from axis-angle vectors.
+
+    aa : (..., 3) float -> (..., 3, 3) float, ``R = cos t I + sin t [k]x + (1 - cos t) k k^T``
+    with ``t = |aa|``, ``k = aa / t``. Exact identity at zero angle; float32 stays float32.
+    """
+    aa = np.asarray(aa)
+    aa = aa.astype(np.result_type(aa.dtype, np.float32), copy=False)
+    theta = np.sqrt((aa * aa).sum(-1, keepdims=True))  # (..., 1)
+    k = aa / (theta + (theta == 0))  # unit axis; zero at zero angle
+    c = np.cos(theta)
+    sk = np.sin(theta) * k
+    rot = k[..., :, None] * ((1 - c)[..., None] * k[..., None, :])  # (1 - cos t) k k^T
+    for i in range(3):
+        rot[..., i, i] += c[..., 0]
+    rot[..., 0, 1] -= sk[..., 2]  # + sin t [k]x
+    rot[..., 0, 2] += sk[..., 1]
+    rot[..., 1, 0] += sk[..., 2]
+    rot[..., 1, 2] -= sk[..., 0]
+    rot[..., 2, 0] -= sk[..., 1]
+    rot[..., 2, 1] += sk[..., 0]
+    return rot
+
+
+def pose_features(rot: np.ndarray) -> np.ndarray:
+    """Pose-corrective features from joint rotations.
+
+    rot : (B, J, 3, 3) -> (B, 9 (J - 1)): ``(R_k - I)`` of joints 1..J-1, row-major.
+    """
+    eye = np.eye(3, dtype=rot.dtype)
+    return (rot[:, 1:] - eye).reshape(rot.shape[0], -1)
+
+
+def blend_shapes(coeffs: np.ndarray, dirs_flat: np.ndarray) -> np.ndarray:
+    """Linear blend-shape offsets.
+
+    coeffs : (B, K), dirs_flat : (K, 3V) -> (B, V, 3).
+    """
+    # (B x K) x (K x 3V) -> B x 3V
+    return (coeffs @ dirs_flat).reshape(coeffs.shape[0], -1, 3)
+
+
+def chain_levels(parents: np.ndarray) -> list[tuple[object, object]]:
+    """Joints grouped by depth in the kinematic tree, below the root.
+
+    parents : (J,) int with -1 at joint 0 and parents before children ->
+    list of ``(joints, their parents)`` per depth 1, 2, ...; each a slice when the indices are
+    evenly spaced (MANO's fingers are), else an index array.
+    """
+    parents = np.asarray(parents)
+    depth = np.zeros(len(parents), dtype=int)
+    for k in range(1, len(parents)):
+        depth[k] = depth[parents[k]] + 1
+    return [(_as_slice(np.flatnonzero(depth == d)), _as_slice(parents[depth == d]))
+            for d in range(1, depth.max() + 1)]
+
+
+def _as_slice(idx: np.ndarray):
+    steps = np.diff(idx)
+    if len(idx) > 1 and steps[0] > 0 and np.all(steps == steps[0]):
+        return slice(int(idx[0]), int(idx[-1]) + 1, int(steps[0]))
+    if len(idx) == 1:
+        return slice(int(idx[0]), int(idx[0]) + 1)
+    return idx
+
+
+def rigid_transforms(
+    rot: np.ndarray,
+    joints: np.ndarray,
+    parents: np.ndarray,
+    levels: list | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Posed joint positions and skinning transforms along the kinematic chain.
+
+    rot : (B, J, 3, 3) relative rotations; joints : (B, J, 3) rest joints; parents : (J,) int,
+    joint 0 the root. Returns ``posed_joints (B, J, 3)`` and ``A (B, J, 3, 4)``, the skinning
+    transforms ``A_k = G_k T(-J_k)`` with ``G_k = G_parent [R_k | J_k - J_parent]``.
+    Joints at the same depth are composed in one batched product.
+    """
+    if levels is None:
+        levels = chain_levels(parents)
+    parents = np.asarray(parents)
+    b, nj = rot.shape[:2]
+    g = np.zeros((b, nj, 4, 4), dtype=rot.dtype)  # local, then global, 4x4 transforms
+    g[..., :3, :3] = rot
+    g[..., 3, 3] = 1.0
+    g[:, 0, :3, 3] = joints[:, 0]
+    g[:, 1:, :3, 3] = joints[:, 1:] - joints[:, parents[1:]]
+    for kids, pars in levels:
+        g[:, kids] = g[:, pars] @ g[:, kids]
+    posed = g[..., :3, 3]
+    a = g[..., :3, :].copy()
+    # translation of A_k: G_k applied to -J_k
+    a[..., 3] -= (g[..., :3, :3] @ joints[..., None])[..., 0]
+    return posed.copy(), a
+
+
+def skin(weights_t: np.ndarray, a: np.ndarray, verts_t: np.ndarray) -> np.ndarray:
+    """Linear blend skinning, coordinates-first layout.
+
+    weights_t : (J, V) transposed weights, a : (B, J, 3, 4) transforms,
+    verts_t : (B, 3, V) rest-frame vertices -> (B, 3, V) posed vertices.
+    Per vertex ``sum_k w_vk A_k [v; 1]``: the blended 3x4 transforms are one matrix product.
+    """
+    b, nj = a.shape[:2]
+    # column-major 3x4 per joint: row 3 j + i of a_cols is A[i, j]
+    a_cols = a.transpose(0, 3, 2, 1).reshape(b, 12, nj)
+    # (B, 12, J) x (J, V) -> (B, 12, V): blended transform entries per vertex
+    t = (a_cols @ weights_t).reshape(b, 4, 3, -1)
+    out = t[:, 3].copy()
+    out += t[:, 0] * verts_t[:, 0:1]
+    out += t[:, 1] * verts_t[:, 1:2]
+    out += t[:, 2] * verts_t[:, 2:3]
+    return out

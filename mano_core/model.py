@@ -1,0 +1,357 @@
+"""The MANO hand model: a frozen, validated bundle of arrays and its forward function."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from . import lbs
+from .errors import ModelFormatError
+from .naming import JOINT_NAMES, check_side
+
+NUM_JOINTS = len(JOINT_NAMES)
+NUM_POSE = 3 * (NUM_JOINTS - 1)  # 45 axis-angle numbers of joints 1..15
+NUM_FEATURES = 9 * (NUM_JOINTS - 1)  # 135 pose-corrective features
+_CHUNK = 64  # hands evaluated together in forward
+
+_FLOAT_FIELDS = (
+    "v_template", "shapedirs", "posedirs", "J_regressor", "weights",
+    "hands_components", "hands_mean",
+)
+
+
+@dataclass(frozen=True)
+class ForwardOutput:
+    """Result of :meth:`HandModel.forward`.
+
+    vertices : (B, V, 3) float, metres (unbatched input gives (V, 3))
+    joints : (B, 16, 3) float, posed joints in MANO order
+    keypoints : (B, 21, 3) float or None, the 16 joints then the fingertip vertices
+        (thumb, index, middle, ring, pinky); None when the model names no fingertips.
+    """
+
+    vertices: np.ndarray
+    joints: np.ndarray
+    keypoints: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class HandModel:
+    """A MANO-layout hand model. Arrays are read-only after construction.
+
+    Fields (V vertices, F faces, S shape components):
+
+    v_template : (V, 3) float, rest mesh in metres
+    shapedirs : (V, 3, S) float, shape blend shapes
+    posedirs : (V, 3, 135) float, pose blend shapes; feature ``9 (k-1) + 3 i + j``
+        multiplies ``(R_k - I)[i, j]``
+    J_regressor : (16, V) float, dense, joints from vertices
+    weights : (V, 16) float, skinning weights, rows sum to 1
+    parents : (16,) int, parent joint of each joint, -1 for the wrist
+    faces : (F, 3) int, triangles, outward (counter-clockwise) winding
+    hands_components : (45, 45) float, pose PCA basis, one component per row
+    hands_mean : (45,) float, mean hand pose (axis-angle)
+    side : 'right' or 'left'
+    tip_vertex_ids : (5,) int or None, fingertip vertices (thumb, index, middle, ring, pinky)
+    name : free text, e.g. where the model came from
+
+    Construction validates every field and raises :class:`ModelFormatError` naming the bad one.
+    """
+
+    v_template: np.ndarray
+    shapedirs: np.ndarray
+    posedirs: np.ndarray
+    J_regressor: np.ndarray
+    weights: np.ndarray
+    parents: np.ndarray
+    faces: np.ndarray
+    hands_components: np.ndarray
+    hands_mean: np.ndarray
+    side: str
+    tip_vertex_ids: np.ndarray | None = None
+    name: str = field(default="")
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        try:
+            set_(self, "side", check_side(self.side))
+        except ValueError as e:
+            raise ModelFormatError(f"side: {e}") from None
+        dtype = _common_float_dtype([getattr(self, f) for f in _FLOAT_FIELDS])
+        for f in _FLOAT_FIELDS:
+            set_(self, f, _readonly(_as_float(f, getattr(self, f), dtype)))
+        set_(self, "parents", _readonly(_as_int("parents", self.parents)))
+        set_(self, "faces", _readonly(_as_int("faces", self.faces)))
+        if self.tip_vertex_ids is not None:
+            set_(self, "tip_vertex_ids", _readonly(_as_int("tip_vertex_ids", self.tip_vertex_ids)))
+        set_(self, "name", str(self.name))
+        self._validate()
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        _expect_shape("v_template", self.v_template, (None, 3))
+        v = self.v_template.shape[0]
+        if v < 4:
+            raise ModelFormatError(f"v_template: needs at least 4 vertices, got {v}")
+        _expect_shape("shapedirs", self.shapedirs, (v, 3, None))
+        _expect_shape("posedirs", self.posedirs, (v, 3, NUM_FEATURES))
+        _expect_shape("J_regressor", self.J_regressor, (NUM_JOINTS, v))
+        _expect_shape("weights", self.weights, (v, NUM_JOINTS))
+        _expect_shape("parents", self.parents, (NUM_JOINTS,))
+        _expect_shape("faces", self.faces, (None, 3))
+        _expect_shape("hands_components", self.hands_components, (NUM_POSE, NUM_POSE))
+        _expect_shape("hands_mean", self.hands_mean, (NUM_POSE,))
+        for f in _FLOAT_FIELDS:
+            if not np.all(np.isfinite(getattr(self, f))):
+                raise ModelFormatError(f"{f}: contains NaN or infinite values")
+        p = self.parents
+        if p[0] != -1:
+            raise ModelFormatError(f"parents: joint 0 must be the root (-1), got {p[0]}")
+        for k in range(1, NUM_JOINTS):
+            if not 0 <= p[k] < k:
+                raise ModelFormatError(
+                    f"parents: joint {k} has parent {p[k]}; parents must come before children"
+                )
+        if self.faces.shape[0] == 0:
+            raise ModelFormatError("faces: no triangles")
+        if self.faces.min() < 0 or self.faces.max() >= v:
+            raise ModelFormatError(f"faces: vertex index out of range 0..{v - 1}")
+        sums = self.weights.sum(axis=1)
+        bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-4)
+        if bad.size:
+            raise ModelFormatError(
+                f"weights: rows must sum to 1; row {bad[0]} sums to {sums[bad[0]]:.6g} "
+                f"({bad.size} bad rows)"
+            )
+        if self.tip_vertex_ids is not None:
+            t = self.tip_vertex_ids
+            _expect_shape("tip_vertex_ids", t, (5,))
+            if t.min() < 0 or t.max() >= v:
+                raise ModelFormatError(f"tip_vertex_ids: vertex index out of range 0..{v - 1}")
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def num_verts(self) -> int:
+        return self.v_template.shape[0]
+
+    @property
+    def num_betas(self) -> int:
+        return self.shapedirs.shape[2]
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.v_template.dtype
+
+    # ------------------------------------------------------------------ derived arrays
+    @cached_property
+    def _blend_dirs(self) -> np.ndarray:
+        """(S + 135, 3V): shape and pose blend shapes stacked, coordinate-major (``c V + v``)."""
+        s = self.shapedirs.transpose(2, 1, 0).reshape(self.num_betas, -1)
+        p = self.posedirs.transpose(2, 1, 0).reshape(NUM_FEATURES, -1)
+        return np.ascontiguousarray(np.concatenate([s, p], axis=0))
+
+    @cached_property
+    def _soa(self) -> tuple[np.ndarray, np.ndarray]:
+        """``v_template.T`` (3, V) and ``weights.T`` (16, V), contiguous."""
+        return (np.ascontiguousarray(self.v_template.T), np.ascontiguousarray(self.weights.T))
+
+    @cached_property
+    def _joint_basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rest joints as a linear function of betas: ``(16, 3)`` and ``(S, 48)``."""
+        j0 = self.J_regressor @ self.v_template
+        # (16 x V) x (V, 3, S) -> 16 x 3 x S
+        jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs).reshape(self.num_betas, -1)
+        return j0, np.ascontiguousarray(jd)
+
+    @cached_property
+    def _levels(self) -> list[np.ndarray]:
+        return lbs.chain_levels(self.parents)
+
+    # ------------------------------------------------------------------ evaluation
+    def rest_joints(self, betas: np.ndarray | None = None) -> np.ndarray:
+        """Rest joints ``J_regressor @ (v_template + shapedirs @ betas)``.
+
+        betas : (S,) or (B, S) or None -> (16, 3) or (B, 16, 3).
+        """
+        j0, jd = self._joint_basis
+        if betas is None:
+            return j0.copy()
+        b, single = _batch("betas", betas, self.num_betas, self.dtype)
+        out = j0 + (b @ jd).reshape(-1, NUM_JOINTS, 3)
+        return out[0] if single else out
+
+    def shaped_vertices(self, betas: np.ndarray | None = None) -> np.ndarray:
+        """Rest mesh of a shape, ``v_template + shapedirs @ betas``: (V, 3) or (B, V, 3)."""
+        if betas is None:
+            return self.v_template.copy()
+        b, single = _batch("betas", betas, self.num_betas, self.dtype)
+        offsets = (b @ self._blend_dirs[: self.num_betas]).reshape(-1, 3, self.num_verts)
+        out = self.v_template + offsets.transpose(0, 2, 1)
+        return out[0] if single else out
+
+    def forward(
+        self,
+        betas: np.ndarray | None,
+        hand_pose: np.ndarray,
+        global_orient: np.ndarray | None = None,
+        transl: np.ndarray | None = None,
+    ) -> ForwardOutput:
+        """Pose the hand (smplx MANO semantics, ``use_pca=False, flat_hand_mean=True``).
+
+        betas : (B, S) or (S,) or None (zeros)
+        hand_pose : (B, 45) or (45,), axis-angle of joints 1..15 (no mean pose added)
+        global_orient : (B, 3) or (3,) or None, axis-angle about the wrist joint
+        transl : (B, 3) or (3,) or None, added to every output point, metres
+
+        Inputs of batch size 1 or without a batch axis broadcast against the others.
+        Returns vertices (B, V, 3) and joints (B, 16, 3); without any batch axis in the
+        inputs, (V, 3) and (16, 3). Computed in the model's dtype.
+        """
+        dt = self.dtype
+        pose, s_pose = _batch("hand_pose", hand_pose, NUM_POSE, dt)
+        args = [pose]
+        singles = [s_pose]
+        for name, x, n in (("betas", betas, self.num_betas), ("global_orient", global_orient, 3),
+                           ("transl", transl, 3)):
+            if x is None:
+                args.append(None)
+                continue
+            a, s = _batch(name, x, n, dt)
+            args.append(a)
+            singles.append(s)
+        pose, betas_b, orient_b, transl_b = args
+        bsz = _batch_size([a for a in args if a is not None])
+        if betas_b is None:
+            betas_b = np.zeros((1, self.num_betas), dt)
+        if orient_b is None:
+            orient_b = np.zeros((1, 3), dt)
+        if betas_b.shape[0] != bsz:
+            betas_b = np.repeat(betas_b, bsz, axis=0)
+        full_pose = np.empty((bsz, NUM_JOINTS, 3), dt)
+        full_pose[:, 0] = orient_b
+        full_pose[:, 1:] = pose.reshape(-1, NUM_JOINTS - 1, 3)
+
+        if bsz <= _CHUNK:
+            verts, joints = self._pose(betas_b, full_pose)
+        else:
+            verts = np.empty((bsz, self.num_verts, 3), dt)
+            joints = np.empty((bsz, NUM_JOINTS, 3), dt)
+            for lo in range(0, bsz, _CHUNK):  # chunks keep the per-vertex work in cache
+                hi = min(lo + _CHUNK, bsz)
+                verts[lo:hi], joints[lo:hi] = self._pose(betas_b[lo:hi], full_pose[lo:hi])
+        if transl_b is not None:
+            verts += transl_b[:, None, :]
+            joints += transl_b[:, None, :]
+        posed_joints = joints
+        keypoints = None
+        if self.tip_vertex_ids is not None:
+            keypoints = np.concatenate([posed_joints, verts[:, self.tip_vertex_ids]], axis=1)
+        if all(singles):
+            verts, posed_joints = verts[0], posed_joints[0]
+            keypoints = None if keypoints is None else keypoints[0]
+        return ForwardOutput(verts, posed_joints, keypoints)
+
+    def _pose(self, betas: np.ndarray, full_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """betas (B, S), full_pose (B, 16, 3) -> vertices (B, V, 3), joints (B, 16, 3)."""
+        rot = lbs.rodrigues(full_pose)  # (B, 16, 3, 3)
+        coeffs = np.concatenate([betas, lbs.pose_features(rot)], axis=1)  # (B, S + 135)
+        v_t, w_t = self._soa
+        # (B x (S + 135)) x ((S + 135) x 3V) -> B x 3 x V
+        v_posed = v_t + (coeffs @ self._blend_dirs).reshape(-1, 3, self.num_verts)
+        j0, jd = self._joint_basis
+        rest = j0 + (betas @ jd).reshape(-1, NUM_JOINTS, 3)
+        joints, a = lbs.rigid_transforms(rot, rest, self.parents, self._levels)
+        # (B, 3, V) -> (B, V, 3), contiguous
+        return np.ascontiguousarray(lbs.skin(w_t, a, v_posed).transpose(0, 2, 1)), joints
+
+    def pose_from_pca(self, coeffs: np.ndarray) -> np.ndarray:
+        """Hand pose from PCA coefficients: ``coeffs @ hands_components[:n] + hands_mean``.
+
+        coeffs : (B, n) or (n,), n <= 45 -> (B, 45) or (45,). This is smplx's ``use_pca=True,
+        flat_hand_mean=False`` convention; pass the result to :meth:`forward`.
+        """
+        c = np.asarray(coeffs)
+        if c.ndim not in (1, 2) or not 1 <= c.shape[-1] <= NUM_POSE:
+            raise ValueError(f"coeffs: expected shape (n,) or (B, n) with 1 <= n <= 45, got {c.shape}")
+        c, single = _batch("coeffs", c, c.shape[-1], self.dtype)
+        out = c @ self.hands_components[: c.shape[1]] + self.hands_mean
+        return out[0] if single else out
+
+    # ------------------------------------------------------------------ variants
+    def astype(self, dtype) -> "HandModel":
+        """The same model with float arrays in ``dtype`` (e.g. ``np.float32`` for speed)."""
+        dtype = np.dtype(dtype)
+        if dtype.kind != "f":
+            raise ValueError(f"dtype must be a float type, got {dtype}")
+        return dataclasses.replace(self, **{f: getattr(self, f).astype(dtype) for f in _FLOAT_FIELDS})
+
+    def replace(self, **changes) -> "HandModel":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+# ---------------------------------------------------------------------- helpers
+def _common_float_dtype(arrays) -> np.dtype:
+    kinds = {np.asarray(a).dtype for a in arrays}
+    return np.dtype(np.float32) if kinds == {np.dtype(np.float32)} else np.dtype(np.float64)
+
+
+def _as_float(name: str, x, dtype) -> np.ndarray:
+    try:
+        a = np.array(x, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as e:
+        raise ModelFormatError(f"{name}: not a numeric array ({e})") from None
+    return a
+
+
+def _as_int(name: str, x) -> np.ndarray:
+    try:
+        a = np.array(x)
+    except (TypeError, ValueError) as e:
+        raise ModelFormatError(f"{name}: not an integer array ({e})") from None
+    if a.dtype.kind not in "iu":
+        if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+            a = a.astype(np.int64)
+        else:
+            raise ModelFormatError(f"{name}: expected integers, got dtype {a.dtype}")
+    return a.astype(np.int64)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _expect_shape(name: str, a: np.ndarray, shape: tuple) -> None:
+    ok = a.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, a.shape))
+    if not ok:
+        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+        raise ModelFormatError(f"{name}: expected shape {want}, got {a.shape}")
+
+
+def _batch(name: str, x, width: int, dtype) -> tuple[np.ndarray, bool]:
+    """Check an input and give it a batch axis: (B, width) and whether it had none."""
+    try:
+        a = np.asarray(x, dtype=dtype)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name}: not a numeric array ({e})") from None
+    if a.ndim == 1 and a.shape[0] == width:
+        single = True
+        a = a[None]
+    elif a.ndim == 2 and a.shape[1] == width:
+        single = False
+    else:
+        raise ValueError(f"{name}: expected shape ({width},) or (B, {width}), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    return a, single
+
+
+def _batch_size(arrays) -> int:
+    sizes = {a.shape[0] for a in arrays} - {1}
+    if len(sizes) > 1:
+        raise ValueError(f"inputs have different batch sizes {sorted(sizes)}")
+    return sizes.pop() if sizes else 1

@@ -1,0 +1,25 @@
+"""mano_core stays numpy-only: no Blender modules, no chumpy, no scipy, no torch."""
+
+import pathlib
+import re
+import subprocess
+import sys
+
+import mano_core
+
+FORBIDDEN = ("bpy", "mathutils", "bmesh", "chumpy", "scipy", "torch")
+
+
+def test_import_pulls_in_no_forbidden_module():
+    code = ("import sys, mano_core, mano_core.cli, mano_core.rig; "
+            f"print([m for m in {FORBIDDEN!r} if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
+
+
+def test_source_never_imports_blender():
+    root = pathlib.Path(mano_core.__file__).parent
+    pat = re.compile(r"^\s*(import|from)\s+(bpy|mathutils|bmesh)\b", re.M)
+    offenders = [p.name for p in root.rglob("*.py") if pat.search(p.read_text())]
+    assert offenders == []
