@@ -234,14 +234,17 @@ class HandModel:
         full_pose[:, 0] = orient_b
         full_pose[:, 1:] = pose.reshape(-1, NUM_JOINTS - 1, 3)
 
+        rot = lbs.rodrigues(full_pose)  # (B, 16, 3, 3)
+        coeffs = np.concatenate([betas_b, lbs.pose_features(rot)], axis=1)  # (B, S + 135)
+        j0, jd = self._joint_basis
+        rest = j0 + (betas_b @ jd).reshape(bsz, NUM_JOINTS, 3)
+        joints, a = lbs.rigid_transforms(rot, rest, self.parents, self._levels)
         if bsz <= _CHUNK:
-            verts, joints = self._pose(betas_b, full_pose)
+            verts = self._skin(coeffs, a)
         else:
             verts = np.empty((bsz, self.num_verts, 3), dt)
-            joints = np.empty((bsz, NUM_JOINTS, 3), dt)
             for lo in range(0, bsz, _CHUNK):  # chunks keep the per-vertex work in cache
-                hi = min(lo + _CHUNK, bsz)
-                verts[lo:hi], joints[lo:hi] = self._pose(betas_b[lo:hi], full_pose[lo:hi])
+                verts[lo:lo + _CHUNK] = self._skin(coeffs[lo:lo + _CHUNK], a[lo:lo + _CHUNK])
         if transl_b is not None:
             verts += transl_b[:, None, :]
             joints += transl_b[:, None, :]
@@ -254,18 +257,16 @@ class HandModel:
             keypoints = None if keypoints is None else keypoints[0]
         return ForwardOutput(verts, posed_joints, keypoints)
 
-    def _pose(self, betas: np.ndarray, full_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """betas (B, S), full_pose (B, 16, 3) -> vertices (B, V, 3), joints (B, 16, 3)."""
-        rot = lbs.rodrigues(full_pose)  # (B, 16, 3, 3)
-        coeffs = np.concatenate([betas, lbs.pose_features(rot)], axis=1)  # (B, S + 135)
+    def _skin(self, coeffs: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """coeffs (B, S + 135), transforms a (B, 16, 3, 4) -> posed vertices (B, V, 3)."""
         v_t, w_t = self._soa
         # (B x (S + 135)) x ((S + 135) x 3V) -> B x 3 x V
         v_posed = v_t + (coeffs @ self._blend_dirs).reshape(-1, 3, self.num_verts)
-        j0, jd = self._joint_basis
-        rest = j0 + (betas @ jd).reshape(-1, NUM_JOINTS, 3)
-        joints, a = lbs.rigid_transforms(rot, rest, self.parents, self._levels)
-        # (B, 3, V) -> (B, V, 3), contiguous
-        return np.ascontiguousarray(lbs.skin(w_t, a, v_posed).transpose(0, 2, 1)), joints
+        skinned = lbs.skin(w_t, a, v_posed)  # (B, 3, V)
+        verts = np.empty((skinned.shape[0], self.num_verts, 3), skinned.dtype)
+        for c in range(3):  # per-coordinate copies: much faster than a generic transpose
+            verts[..., c] = skinned[:, c]
+        return verts
 
     def pose_from_pca(self, coeffs: np.ndarray) -> np.ndarray:
         """Hand pose from PCA coefficients: ``coeffs @ hands_components[:n] + hands_mean``.
