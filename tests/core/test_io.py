@@ -45,7 +45,19 @@ def test_reads_python2_chumpy_pickle_exactly(tmp_path, chumpy, sparse, module):
     assert loaded.side == "right"  # from the skeleton: the file holds no side
     assert_same_model(loaded, m)
     assert loaded.tip_vertex_ids is None
-    assert "chumpy" not in sys.modules and "scipy" not in sys.modules
+
+
+def test_loading_needs_neither_chumpy_nor_scipy(tmp_path):
+    """In a fresh interpreter where importing chumpy or scipy fails, the official layout loads."""
+    m = make_model(3, tips=False)
+    path = tmp_path / "MANO_RIGHT.pkl"
+    path.write_bytes(py2pickle.dumps(py2pickle.official_layout(m)))
+    code = ("import sys; sys.modules['chumpy'] = None; sys.modules['scipy'] = None;"
+            "import mano_core as mc; m = mc.load(sys.argv[1]);"
+            "print(m.side, m.J_regressor.shape, 'scipy' in sys.modules and sys.modules['scipy'])")
+    r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["right", f"(16,", f"{m.num_verts})", "None"]
 
 
 def test_chumpy_is_not_importable_here():
