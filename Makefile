@@ -3,10 +3,11 @@
 PY ?= python3.11
 VENV := .venv
 VENV_NP2 := .venv-np2
+VENV_TORCH := .venv-torch
 NODE_DIR := .node
 OUT ?= out
 
-.PHONY: demo test test-core venv venv-np2 node extension bench clean
+.PHONY: demo test venv venv-np2 venv-torch node extension bench clean
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -18,21 +19,31 @@ $(VENV_NP2)/.stamp: pyproject.toml
 	$(VENV_NP2)/bin/pip install --quiet 'numpy>=2' pytest hypothesis -e .
 	touch $@
 
+# smplx's MANO layer, to check compatibility (torch CPU wheel; smplx needs nothing else).
+$(VENV_TORCH)/.stamp: pyproject.toml
+	$(PY) -m venv $(VENV_TORCH)
+	$(VENV_TORCH)/bin/pip install --quiet 'torch==2.13.0' pytest -e .
+	$(VENV_TORCH)/bin/pip install --quiet --no-deps 'smplx==0.1.28'
+	touch $@
+
 $(NODE_DIR)/.stamp:
 	npm install --silent --no-audit --no-fund --prefix $(NODE_DIR) gltf-validator@2.0.0-dev.3.10
 	touch $@
 
 venv: $(VENV)/.stamp
 venv-np2: $(VENV_NP2)/.stamp
+venv-torch: $(VENV_TORCH)/.stamp
 node: $(NODE_DIR)/.stamp
 
 demo: venv
 	$(VENV)/bin/python scripts/make_hands.py --hands both --formats glb,fbx --out $(OUT)
 
-# Every tier: core with numpy 1.26 (Blender's) and numpy 2.x, then Blender and export tests.
-test: venv venv-np2 node
+# Every tier: core under numpy 2.x, smplx compatibility, then core, Blender and export tests
+# under the bpy wheel (numpy 1.26).
+test: venv venv-np2 venv-torch node
 	$(VENV_NP2)/bin/python -m pytest -q tests/core
-	$(VENV)/bin/python -m pytest -q tests
+	$(VENV_TORCH)/bin/python -m pytest -q tests/compat
+	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export
 
 extension: venv
 	$(VENV)/bin/python scripts/build_extension.py --out dist
@@ -41,4 +52,4 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_core.py
 
 clean:
-	rm -rf $(VENV) $(VENV_NP2) $(NODE_DIR) $(OUT) dist build
+	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(NODE_DIR) $(OUT) dist build

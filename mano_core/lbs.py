@@ -27,6 +27,12 @@ __all__ = [
 ]
 
 
+# vec([k]x) = k @ _SKEW: the skew-symmetric (cross-product) matrix as one product.
+_SKEW = np.zeros((3, 9))
+_SKEW[2, 1], _SKEW[1, 2], _SKEW[2, 3] = -1.0, 1.0, 1.0
+_SKEW[0, 5], _SKEW[1, 6], _SKEW[0, 7] = -1.0, -1.0, 1.0
+
+
 def rodrigues(aa: np.ndarray) -> np.ndarray:
     """Rotation matrices from axis-angle vectors.
 
@@ -34,20 +40,14 @@ def rodrigues(aa: np.ndarray) -> np.ndarray:
     with ``t = |aa|``, ``k = aa / t``. Exact identity at zero angle; float32 stays float32.
     """
     aa = np.asarray(aa)
-    aa = aa.astype(np.result_type(aa.dtype, np.float32), copy=False)
+    dt = np.result_type(aa.dtype, np.float32)
+    aa = aa.astype(dt, copy=False)
     theta = np.sqrt((aa * aa).sum(-1, keepdims=True))  # (..., 1)
     k = aa / (theta + (theta == 0))  # unit axis; zero at zero angle
     c = np.cos(theta)
-    sk = np.sin(theta) * k
     rot = k[..., :, None] * ((1 - c)[..., None] * k[..., None, :])  # (1 - cos t) k k^T
-    for i in range(3):
-        rot[..., i, i] += c[..., 0]
-    rot[..., 0, 1] -= sk[..., 2]  # + sin t [k]x
-    rot[..., 0, 2] += sk[..., 1]
-    rot[..., 1, 0] += sk[..., 2]
-    rot[..., 1, 2] -= sk[..., 0]
-    rot[..., 2, 0] -= sk[..., 1]
-    rot[..., 2, 1] += sk[..., 0]
+    rot += c[..., None] * np.eye(3, dtype=dt)
+    rot += ((np.sin(theta) * k) @ _SKEW.astype(dt, copy=False)).reshape(rot.shape)
     return rot
 
 
@@ -108,20 +108,19 @@ def rigid_transforms(
     """
     if levels is None:
         levels = chain_levels(parents)
-    parents = np.asarray(parents)
     b, nj = rot.shape[:2]
     g = np.zeros((b, nj, 4, 4), dtype=rot.dtype)  # local, then global, 4x4 transforms
     g[..., :3, :3] = rot
     g[..., 3, 3] = 1.0
-    g[:, 0, :3, 3] = joints[:, 0]
-    g[:, 1:, :3, 3] = joints[:, 1:] - joints[:, parents[1:]]
+    # offsets to the parents; the root's parent index -1 picks the appended zero joint
+    padded = np.concatenate([joints, np.zeros_like(joints[:, :1])], axis=1)
+    g[..., :3, 3] = joints - padded[:, parents]
     for kids, pars in levels:
         g[:, kids] = g[:, pars] @ g[:, kids]
-    posed = g[..., :3, 3]
     a = g[..., :3, :].copy()
     # translation of A_k: G_k applied to -J_k
     a[..., 3] -= (g[..., :3, :3] @ joints[..., None])[..., 0]
-    return posed.copy(), a
+    return g[..., :3, 3].copy(), a
 
 
 def skin(weights_t: np.ndarray, a: np.ndarray, verts_t: np.ndarray) -> np.ndarray:

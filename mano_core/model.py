@@ -230,9 +230,11 @@ class HandModel:
             orient_b = np.zeros((1, 3), dt)
         if betas_b.shape[0] != bsz:
             betas_b = np.repeat(betas_b, bsz, axis=0)
-        full_pose = np.empty((bsz, NUM_JOINTS, 3), dt)
-        full_pose[:, 0] = orient_b
-        full_pose[:, 1:] = pose.reshape(-1, NUM_JOINTS - 1, 3)
+        if orient_b.shape[0] != bsz:
+            orient_b = np.repeat(orient_b, bsz, axis=0)
+        if pose.shape[0] != bsz:
+            pose = np.repeat(pose, bsz, axis=0)
+        full_pose = np.concatenate([orient_b, pose], axis=1).reshape(bsz, NUM_JOINTS, 3)
 
         rot = lbs.rodrigues(full_pose)  # (B, 16, 3, 3)
         coeffs = np.concatenate([betas_b, lbs.pose_features(rot)], axis=1)  # (B, S + 135)
