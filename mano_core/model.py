@@ -262,8 +262,9 @@ class HandModel:
     def _skin(self, coeffs: np.ndarray, a: np.ndarray) -> np.ndarray:
         """coeffs (B, S + 135), transforms a (B, 16, 3, 4) -> posed vertices (B, V, 3)."""
         v_t, w_t = self._soa
-        # (B x (S + 135)) x ((S + 135) x 3V) -> B x 3 x V
-        v_posed = v_t + (coeffs @ self._blend_dirs).reshape(-1, 3, self.num_verts)
+        # (B x (S + 135)) x ((S + 135) x 3V) -> B x 3 x V; one hand is a faster vector product
+        flat = coeffs[0] @ self._blend_dirs if len(coeffs) == 1 else coeffs @ self._blend_dirs
+        v_posed = v_t + flat.reshape(-1, 3, self.num_verts)
         skinned = lbs.skin(w_t, a, v_posed)  # (B, 3, V)
         verts = np.empty((skinned.shape[0], self.num_verts, 3), skinned.dtype)
         for c in range(3):  # per-coordinate copies: much faster than a generic transpose
