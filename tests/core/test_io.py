@@ -277,6 +277,17 @@ def test_save_is_atomic(tmp_path, monkeypatch):
         mc.save(make_model(0), tmp_path / "x.txt")
 
 
+def test_saved_files_get_normal_permissions(tmp_path):
+    p = tmp_path / "m.npz"
+    mc.save(make_model(0), p)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert p.stat().st_mode & 0o777 == 0o666 & ~mask
+    os.chmod(p, 0o640)
+    mc.save(make_model(1), p)  # replacing keeps the existing mode
+    assert p.stat().st_mode & 0o777 == 0o640
+
+
 def test_npz_is_a_plain_zip_of_arrays(tmp_path):
     p = tmp_path / "m.npz"
     mc.save(make_model(0), p)
