@@ -1,6 +1,6 @@
 """Benchmark ``HandModel.forward``: throughput, GFLOP/s and the ratio to a plain matrix product.
 
-Usage: python scripts/bench_core.py [--model PATH] [--repeat N]
+Usage: python scripts/bench_core.py [--model PATH | --mano-size] [--repeat N]
 
 For B = 1, 64 and 1024 hands in float32 and float64 it prints the time per call, hands per
 second, the achieved GFLOP/s (model FLOPs counted below) and the ratio of the forward time to a
@@ -29,6 +29,21 @@ def model_flops(m: mc.HandModel) -> int:
     return blend + joints + skin + chain
 
 
+def mano_size_model(seed: int = 0) -> mc.HandModel:
+    """A random model with MANO's sizes (778 vertices, dense weights), for timing only."""
+    rng = np.random.default_rng(seed)
+    base = mc.default_model()
+    v = 778
+    idx = rng.choice(base.num_verts, v, replace=False)
+    reg = np.abs(rng.normal(size=(16, v)))
+    return base.replace(
+        v_template=base.v_template[idx], shapedirs=base.shapedirs[idx],
+        posedirs=base.posedirs[idx], J_regressor=reg / reg.sum(1, keepdims=True),
+        weights=rng.dirichlet(np.full(16, 0.5), size=v),
+        faces=rng.integers(0, v, size=(1538, 3)), tip_vertex_ids=None,
+        name="random, MANO sizes")
+
+
 def best_time(fn, repeat: int, number: int) -> float:
     fn()
     best = float("inf")
@@ -43,9 +58,14 @@ def best_time(fn, repeat: int, number: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", help="model file (default: the bundled hand)")
+    ap.add_argument("--mano-size", action="store_true",
+                    help="a random model with MANO's 778 vertices and dense weights")
     ap.add_argument("--repeat", type=int, default=5)
     a = ap.parse_args()
-    base = mc.load(a.model) if a.model else mc.default_model()
+    if a.mano_size:
+        base = mano_size_model()
+    else:
+        base = mc.load(a.model) if a.model else mc.default_model()
     flops = model_flops(base)
     print(f"model: {base.name} ({base.num_verts} vertices, {base.num_betas} betas), "
           f"{flops / 1e6:.3f} MFLOP per hand")
