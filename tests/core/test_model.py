@@ -64,3 +64,21 @@ def test_rest_joints_and_shaped_vertices(rng):
     np.testing.assert_allclose(vs, m.v_template + m.shapedirs @ b, atol=1e-14)
     np.testing.assert_allclose(m.rest_joints(b), m.J_regressor @ vs, atol=1e-14)
     assert m.rest_joints(np.stack([b, b])).shape == (2, 16, 3)
+
+
+def test_prune_weights(rng):
+    m = make_model(2)  # dense Dirichlet weights
+    p = mc.prune_weights(m, max_influences=4, min_weight=1e-3)
+    nnz = (p.weights > 0).sum(1)
+    assert nnz.max() <= 4 and nnz.min() >= 1
+    assert p.weights[p.weights > 0].min() >= 1e-3 / 1.0
+    np.testing.assert_allclose(p.weights.sum(1), 1.0, atol=1e-12)
+    # the kept weights are each vertex's largest, scaled by one factor per row
+    top = np.sort(m.weights, axis=1)[:, ::-1][:, :4]
+    kept = np.sort(p.weights, axis=1)[:, ::-1][:, :4]
+    ratio = kept[:, 0] / top[:, 0]
+    np.testing.assert_allclose(kept, top * ratio[:, None] * (kept > 0), atol=1e-12)
+    assert mc.mirror(p).weights is not None and np.array_equal(mc.mirror(p).weights, p.weights)
+    for bad_k, bad_min in ((0, 0.0), (17, 0.0), (4, 0.3)):
+        with pytest.raises(ValueError):
+            mc.prune_weights(m, bad_k, bad_min)

@@ -1,0 +1,355 @@
+"""Build rigged MANO hands headless and export them to glTF (.glb), FBX and .blend.
+
+Runs with the ``bpy`` wheel or inside Blender 4.2 or newer::
+
+    python scripts/make_hands.py --hands both --formats glb,fbx --out out
+    blender -b --python scripts/make_hands.py -- --hands both --formats glb,fbx --out out
+
+Arguments
+---------
+--model PATH     MANO model (.pkl or .npz); default: the bundled synthetic hand.
+--hands SIDE     right | left | both (default both).
+--betas B*10     ten shape coefficients in [-10, 10] (default zeros, or the poses file's
+                 betas; giving both is an error).
+--poses FILE     .npz of right-hand MANO parameters: betas (10,), hand_pose (T, 45),
+                 global_orient (T, 3), transl (T, 3); they become frames 1..T, and the left
+                 hand performs the mirror image of the same motion.
+--formats LIST   comma-separated glb, fbx, blend (default glb,fbx).
+--out DIR        output folder (default out), created if missing.
+
+Outputs ``DIR/hand_right.glb``, ``DIR/hand_left.glb`` (add-on preset GLTF_WEB),
+``DIR/hand_right.fbx``, ``DIR/hand_left.fbx`` (preset FBX_UNITY) and, with ``blend``,
+``DIR/hands.blend`` holding the hands built. Models with more than 4 skin influences per vertex
+(official MANO) get all influences in glTF (JOINTS_1...), for fidelity. Every
+input is checked before anything is created; bad input exits with status 2 and a message.
+Files are written to a temporary name in ``DIR`` and renamed, so an existing file survives a
+failure. Status 1 means an export failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+_T0 = time.perf_counter()
+REPO = Path(__file__).resolve().parents[1]
+IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` does not
+MIN_BLENDER = (4, 2, 0)
+FORMATS = ("glb", "fbx", "blend")
+NUM_BETAS = 10
+MAX_FRAMES = 100_000
+MAX_BETA = 10.0
+
+log = logging.getLogger("make_hands")
+
+
+class InputError(Exception):
+    """Bad command-line input; the message says what to fix."""
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Right-hand MANO parameters of T frames (frames 1..T).
+
+    hand_pose : (T, 45), global_orient : (T, 3), transl : (T, 3) float, metres / radians.
+    """
+
+    hand_pose: object
+    global_orient: object
+    transl: object
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.hand_pose.shape[0])
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Validated inputs: what to build and where to write it."""
+
+    model_path: str  # '' for the bundled hand
+    sides: tuple[str, ...]
+    betas: object  # (10,) float
+    motion: Motion | None
+    formats: tuple[str, ...]
+    out_dir: Path
+    dense_weights: bool = False  # more than 4 skin influences per vertex
+
+
+def _script_argv(argv: list[str]) -> list[str]:
+    """The script's own arguments: after ``--`` inside Blender, else ``argv[1:]``."""
+    if IN_BLENDER:
+        return argv[argv.index("--") + 1:] if "--" in argv else []
+    return argv[1:]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse exits with 2 too; keep one message style
+        raise InputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="make_hands.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--model", default="", metavar="PATH",
+                   help="MANO model file (.pkl or .npz); default: the bundled hand")
+    p.add_argument("--hands", default="both", choices=("right", "left", "both"))
+    p.add_argument("--betas", nargs="+", default=None, metavar="B",
+                   help=f"{NUM_BETAS} shape coefficients")
+    p.add_argument("--poses", default=None, metavar="FILE.npz",
+                   help="right-hand MANO parameters: betas, hand_pose, global_orient, transl")
+    p.add_argument("--formats", default="glb,fbx", help="comma-separated: glb, fbx, blend")
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder")
+    return p
+
+
+def _finite_array(name: str, value, shape: tuple) -> "np.ndarray":
+    import numpy as np
+
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: not numeric") from None
+    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
+        want = "(" + ", ".join("T" if s is None else str(s) for s in shape) + ")"
+        raise InputError(f"{name}: expected shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name}: contains NaN or infinite values")
+    return a
+
+
+def _parse_betas(values: list[str]):
+    import numpy as np
+
+    if len(values) != NUM_BETAS:
+        raise InputError(f"--betas: expected {NUM_BETAS} numbers, got {len(values)}")
+    try:
+        b = np.array([float(v) for v in values])
+    except ValueError as e:
+        raise InputError(f"--betas: {e}") from None
+    return _finite_array("--betas", b, (NUM_BETAS,))
+
+
+def load_poses(path: str) -> tuple["np.ndarray", Motion]:
+    """Read and check a poses file: betas (10,) and a :class:`Motion` of T >= 1 frames."""
+    import zipfile
+
+    import numpy as np
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--poses: no such file: {path}")
+    if not zipfile.is_zipfile(p):
+        raise InputError(f"--poses: {path}: not a readable .npz file (not a zip archive)")
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except ValueError as e:  # object arrays need pickle: refused
+        raise InputError(f"--poses: {path}: unsupported content ({e})") from None
+    except (OSError, zipfile.BadZipFile, EOFError) as e:
+        raise InputError(f"--poses: {path}: not a readable .npz file ({e})") from None
+    missing = [k for k in ("betas", "hand_pose", "global_orient", "transl") if k not in arrays]
+    if missing:
+        raise InputError(f"--poses: {path}: missing arrays {missing} (has {sorted(arrays)})")
+    extra = sorted(set(arrays) - {"betas", "hand_pose", "global_orient", "transl"})
+    if extra:
+        log.info("--poses: ignoring arrays %s", extra)
+    betas = _finite_array("--poses betas", arrays["betas"].reshape(-1), (NUM_BETAS,))
+    hand_pose = _finite_array("--poses hand_pose", arrays["hand_pose"], (None, 45))
+    t = hand_pose.shape[0]
+    if not 1 <= t <= MAX_FRAMES:
+        raise InputError(f"--poses hand_pose: needs 1..{MAX_FRAMES} frames, got {t}")
+    orient = _finite_array("--poses global_orient", arrays["global_orient"], (t, 3))
+    transl = _finite_array("--poses transl", arrays["transl"], (t, 3))
+    return betas, Motion(hand_pose, orient, transl)
+
+
+def validate(args: argparse.Namespace) -> Plan:
+    """Check every input without touching Blender or the output folder."""
+    import numpy as np
+
+    import mano_core as mc
+
+    formats = tuple(dict.fromkeys(f.strip().lower() for f in args.formats.split(",") if f.strip()))
+    bad = [f for f in formats if f not in FORMATS]
+    if not formats or bad:
+        raise InputError(f"--formats: expected a comma-separated subset of {','.join(FORMATS)}, "
+                         f"got {args.formats!r}")
+    if args.model:
+        if not Path(args.model).is_file():
+            raise InputError(f"--model: no such file: {args.model}")
+        try:
+            model = mc.load(args.model)
+        except Exception as e:  # noqa: BLE001 - any failure to load is bad input
+            raise InputError(f"--model: {args.model}: {type(e).__name__}: {e}") from None
+    else:
+        model = mc.default_model("right")
+    if model.num_betas != NUM_BETAS:
+        raise InputError(f"--model: has {model.num_betas} shape components, need {NUM_BETAS}")
+    motion = None
+    betas = None
+    if args.poses:
+        betas, motion = load_poses(args.poses)
+    if args.betas is not None:
+        if motion is not None:
+            raise InputError("--betas and --poses both give betas; use one of them")
+        betas = _parse_betas(args.betas)
+    if betas is None:
+        betas = np.zeros(NUM_BETAS)
+    if np.abs(betas).max() > MAX_BETA:
+        raise InputError(f"betas: each must lie in [-{MAX_BETA:g}, {MAX_BETA:g}] (Blender's "
+                         f"shape-key slider limit), got {np.abs(betas).max():g}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a folder")
+    sides = ("right", "left") if args.hands == "both" else (args.hands,)
+    dense = bool(np.max(np.count_nonzero(model.weights, axis=1)) > 4)
+    return Plan(str(Path(args.model).resolve()) if args.model else "", sides, betas, motion,
+                formats, out, dense)
+
+
+def output_paths(plan: Plan) -> dict[tuple[str, str], Path]:
+    """``{(side, format): path}``; the .blend file is keyed ``('both', 'blend')``."""
+    paths = {}
+    for fmt in plan.formats:
+        if fmt == "blend":
+            paths[("both", fmt)] = plan.out_dir / "hands.blend"
+        else:
+            for side in plan.sides:
+                paths[(side, fmt)] = plan.out_dir / f"hand_{side}.{fmt}"
+    return paths
+
+
+# ---------------------------------------------------------------------- Blender part
+def _check_blender() -> None:
+    import bpy
+
+    if tuple(bpy.app.version) < MIN_BLENDER:
+        raise InputError(f"Blender {bpy.app.version_string} is too old: the MANO add-on needs "
+                         f"Blender {'.'.join(map(str, MIN_BLENDER))} or newer")
+
+
+def _enable_addon():
+    """The add-on package: an enabled installed copy, else registered from this source tree."""
+    import importlib
+
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("bl_ext.") and name.endswith(".mano_hands") and hasattr(mod, "export"):
+            return mod
+    addon = importlib.import_module("blender_addon")
+    addon.register()
+    return addon
+
+
+def _clear_scene() -> None:
+    import bpy
+
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.armatures, bpy.data.actions,
+                 bpy.data.cameras, bpy.data.lights, bpy.data.materials):
+        for idb in list(coll):
+            coll.remove(idb)
+
+
+def _save_blend(path: Path) -> None:
+    """Save the scene as ``path`` through a temporary file in the same folder."""
+    import bpy
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".blend")
+    os.close(fd)
+    os.remove(tmp)  # an existing file would make Blender write a .blend1 backup
+    try:
+        res = bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, check_existing=False)
+        if "FINISHED" not in res:
+            raise RuntimeError(f"saving {path.name} failed ({res})")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    finally:
+        for leftover in (tmp, tmp + "1"):
+            if os.path.exists(leftover):
+                os.remove(leftover)
+
+
+def run(plan: Plan) -> int:
+    import bpy
+
+    import mano_core as mc
+
+    addon = _enable_addon()
+    log.info("Blender %s, add-on %s (%.2f s)", bpy.app.version_string, addon.__name__,
+             time.perf_counter() - _T0)
+    _clear_scene()
+    hands = {}
+    for side in plan.sides:
+        t = time.perf_counter()
+        res = bpy.ops.mano.add_hand(side=side.upper(), model_path=plan.model_path)
+        arm = bpy.context.view_layer.objects.active
+        if "FINISHED" not in res or not addon.hand.is_hand(arm):
+            raise RuntimeError(f"add_hand({side}) failed ({res})")
+        addon.hand.set_betas(arm, plan.betas)
+        if plan.motion is not None:
+            m = plan.motion
+            pose, orient, transl = m.hand_pose, m.global_orient, m.transl
+            if side == "left":  # the mirror image of the right hand's motion
+                pose, orient = mc.mirror_pose(pose), mc.mirror_pose(orient)
+                transl = mc.mirror_points(transl)
+            addon.export.keyframe_motion(arm, pose, orient, transl, frame_start=1)
+        hands[side] = arm
+        log.info("built %s (%.2f s)%s", arm.name, time.perf_counter() - t,
+                 f", keyed frames 1..{plan.motion.num_frames}" if plan.motion else "")
+    all_influences = plan.dense_weights
+    if all_influences and "glb" in plan.formats:
+        log.info("model has more than 4 influences per vertex: glTF gets all of them "
+                 "(JOINTS_1...); engines reading 4 need a pruned model")
+    plan.out_dir.mkdir(parents=True, exist_ok=True)
+    for (side, fmt), path in output_paths(plan).items():
+        t = time.perf_counter()
+        if fmt == "blend":
+            _save_blend(path)
+        elif fmt == "glb":
+            addon.export.export_hand(hands[side], path, "GLTF_WEB", all_influences=all_influences)
+        else:
+            addon.export.export_hand(hands[side], path, "FBX_UNITY")
+        log.info("wrote %s (%d bytes, %.2f s)", path, path.stat().st_size,
+                 time.perf_counter() - t)
+    log.info("done in %.2f s since the script started", time.perf_counter() - _T0)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    if not log.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("make_hands: %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
+        log.propagate = False
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
+    try:
+        if IN_BLENDER:
+            _check_blender()
+        args = build_parser().parse_args(_script_argv(sys.argv if argv is None else argv))
+        plan = validate(args)
+    except InputError as e:
+        log.error("error: %s", e)
+        return 2
+    log.info("model %s, hands %s, betas %s, %s, formats %s -> %s",
+             plan.model_path or "bundled", "+".join(plan.sides),
+             "zeros" if not plan.betas.any() else "given",
+             f"{plan.motion.num_frames} frames" if plan.motion else "rest pose",
+             ",".join(plan.formats), plan.out_dir)
+    try:
+        return run(plan)
+    except Exception as e:  # noqa: BLE001 - report any export failure as one clear line
+        log.error("export failed: %s: %s", type(e).__name__, e)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
