@@ -50,6 +50,9 @@ extension: venv
 
 bench: venv
 	$(VENV)/bin/python scripts/bench_core.py
+	$(VENV)/bin/python scripts/bench_core.py --mano-size
+	$(VENV)/bin/python scripts/bench_blender.py
+	$(VENV)/bin/python scripts/bench_export.py
 
 clean:
 	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(NODE_DIR) $(OUT) dist build
