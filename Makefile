@@ -11,19 +11,19 @@ OUT ?= out
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(VENV)/bin/pip install --quiet 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev]'
+	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev]'
 	touch $@
 
 $(VENV_NP2)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV_NP2)
-	$(VENV_NP2)/bin/pip install --quiet 'numpy>=2' pytest hypothesis -e .
+	$(VENV_NP2)/bin/pip install -qq 'numpy>=2' pytest hypothesis -e .
 	touch $@
 
 # smplx's MANO layer, to check compatibility (torch CPU wheel; smplx needs nothing else).
 $(VENV_TORCH)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV_TORCH)
-	$(VENV_TORCH)/bin/pip install --quiet 'torch==2.13.0' pytest -e .
-	$(VENV_TORCH)/bin/pip install --quiet --no-deps 'smplx==0.1.28'
+	$(VENV_TORCH)/bin/pip install -qq 'torch==2.13.0' pytest -e .
+	$(VENV_TORCH)/bin/pip install -qq --no-deps 'smplx==0.1.28'
 	touch $@
 
 $(NODE_DIR)/.stamp:
