@@ -1,5 +1,6 @@
 """The mano-hands command line, run as a subprocess like a user would."""
 
+import pathlib
 import subprocess
 import sys
 
@@ -109,3 +110,10 @@ def test_hostile_file_gives_clean_error(tmp_path):
     r = run("info", p)
     assert r.returncode == 1 and "refusing to load posix.system" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_console_script_is_installed(right_file):
+    exe = pathlib.Path(sys.executable).with_name("mano-hands")
+    assert exe.exists(), "the mano-hands console script is missing (pip install -e .)"
+    r = subprocess.run([str(exe), "info", str(right_file)], capture_output=True, text=True)
+    assert r.returncode == 0 and "side:        right" in r.stdout
