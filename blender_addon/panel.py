@@ -45,14 +45,10 @@ class MANO_PT_hands(bpy.types.Panel):
         col.operator("mano.mirror_pose")
         layout.prop(props, "use_correctives")
 
-        if hasattr(bpy.types, "MANO_OT_export"):
-            col = layout.column(align=True)
-            col.label(text="Export")
-            presets = getattr(export, "PRESETS", {})
-            for pid, preset in presets.items():
-                col.operator("mano.export", text=preset.label).preset = pid
-            if not presets:
-                col.operator("mano.export")
+        col = layout.column(align=True)
+        col.label(text="Export")
+        for pid, preset in export.PRESETS.items():
+            col.operator("mano.export", text=preset.label).preset = pid
 
 
 classes = (MANO_PT_hands,)

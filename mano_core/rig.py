@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lbs import rodrigues
 from .mirror import M as MIRROR
 from .naming import JOINT_NAMES
 
@@ -77,18 +78,6 @@ class BoneFrames:
 
 
 # ---------------------------------------------------------------------- Blender's bone frame
-def _axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(N, 3) unit axes, (N,) angles -> (N, 3, 3) rotation matrices."""
-    x, y, z = axis[:, 0], axis[:, 1], axis[:, 2]
-    s, c = np.sin(angle), np.cos(angle)
-    t = 1.0 - c
-    return np.stack([
-        np.stack([c + t * x * x, t * x * y - s * z, t * x * z + s * y], -1),
-        np.stack([t * x * y + s * z, c + t * y * y, t * y * z - s * x], -1),
-        np.stack([t * x * z - s * y, t * y * z + s * x, c + t * z * z], -1),
-    ], -2)
-
-
 def vec_roll_to_mat3(direction: np.ndarray, roll: np.ndarray) -> np.ndarray:
     """Bone orientation from a direction and a roll, as Blender computes it.
 
@@ -109,7 +98,7 @@ def vec_roll_to_mat3(direction: np.ndarray, roll: np.ndarray) -> np.ndarray:
     b[:, :, 1] = d
     b[:, :, 2] = np.stack([-x * z / theta, -z, 1 - z * z / theta], -1)
     b[flip] = np.diag([-1.0, -1.0, 1.0])
-    return _axis_angle_matrix(d, np.asarray(roll, dtype=float)) @ b
+    return rodrigues(d * np.asarray(roll, dtype=float)[:, None]) @ b  # roll about the bone
 
 
 def mat3_to_roll(rest: np.ndarray) -> np.ndarray:
@@ -306,6 +295,5 @@ def joint_basis(model) -> np.ndarray:
 
     model : a :class:`mano_core.HandModel` -> (1 + S, 16, 3) float.
     """
-    j0 = model.J_regressor @ model.v_template  # (16 x V) x (V x 3) -> 16 x 3
-    jd = np.einsum("jv,vcs->sjc", model.J_regressor, model.shapedirs)  # S x 16 x 3
-    return np.concatenate([j0[None], jd], axis=0)
+    j0, jd = model._joint_basis  # (16, 3), (S, 48)
+    return np.concatenate([j0[None], jd.reshape(-1, 16, 3)], axis=0)
