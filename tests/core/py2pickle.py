@@ -93,7 +93,11 @@ class Py2Pickler:
         elif isinstance(obj, np.ndarray):
             self.save(array_reduce(obj))
         elif isinstance(obj, Ch):
-            self.save(reconstructor("chumpy.ch", "Ch", {"x": obj.x, "_itr": None}))
+            # Ch.__getstate__ is a copy of __dict__ without _parents and _cache
+            state = {"x": obj.x, "_itr": None, "_make_dense": False, "_make_sparse": False,
+                     "_depends_on_deps": {}, "_dirty_vars": Reduce(Global("__builtin__", "set"),
+                                                                   (["x"],))}
+            self.save(reconstructor("chumpy.ch", "Ch", state))
         elif isinstance(obj, Csc):
             state = {"_shape": obj.shape, "data": obj.data, "indices": obj.indices,
                      "indptr": obj.indptr, "maxprint": 50}
