@@ -20,7 +20,6 @@ import numpy as np
 __all__ = [
     "rodrigues",
     "pose_features",
-    "blend_shapes",
     "rigid_transforms",
     "skin",
     "chain_levels",
@@ -58,15 +57,6 @@ def pose_features(rot: np.ndarray) -> np.ndarray:
     """
     eye = np.eye(3, dtype=rot.dtype)
     return (rot[:, 1:] - eye).reshape(rot.shape[0], -1)
-
-
-def blend_shapes(coeffs: np.ndarray, dirs_flat: np.ndarray) -> np.ndarray:
-    """Linear blend-shape offsets.
-
-    coeffs : (B, K), dirs_flat : (K, 3V) -> (B, V, 3).
-    """
-    # (B x K) x (K x 3V) -> B x 3V
-    return (coeffs @ dirs_flat).reshape(coeffs.shape[0], -1, 3)
 
 
 def chain_levels(parents: np.ndarray) -> list[tuple[object, object]]:

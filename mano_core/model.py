@@ -250,14 +250,13 @@ class HandModel:
         if transl_b is not None:
             verts += transl_b[:, None, :]
             joints += transl_b[:, None, :]
-        posed_joints = joints
         keypoints = None
         if self.tip_vertex_ids is not None:
-            keypoints = np.concatenate([posed_joints, verts[:, self.tip_vertex_ids]], axis=1)
+            keypoints = np.concatenate([joints, verts[:, self.tip_vertex_ids]], axis=1)
         if all(singles):
-            verts, posed_joints = verts[0], posed_joints[0]
+            verts, joints = verts[0], joints[0]
             keypoints = None if keypoints is None else keypoints[0]
-        return ForwardOutput(verts, posed_joints, keypoints)
+        return ForwardOutput(verts, joints, keypoints)
 
     def _skin(self, coeffs: np.ndarray, a: np.ndarray) -> np.ndarray:
         """coeffs (B, S + 135), transforms a (B, 16, 3, 4) -> posed vertices (B, V, 3)."""
