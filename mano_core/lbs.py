@@ -1,4 +1,7 @@
-"""The MANO forward model as pure functions over numpy arrays.
+"""The MANO forward model as pure functions over numpy arrays, written for reading.
+
+``HandModel.forward`` evaluates the same mathematics through :mod:`mano_core.engine`, arranged
+for fewer numpy calls; the rig and the bundled hand's generator use these functions.
 
 Glossary of shapes
 ------------------

@@ -8,14 +8,13 @@ from functools import cached_property
 
 import numpy as np
 
-from . import lbs
+from .engine import Engine
 from .errors import ModelFormatError
 from .naming import JOINT_NAMES, check_side
 
 NUM_JOINTS = len(JOINT_NAMES)
 NUM_POSE = 3 * (NUM_JOINTS - 1)  # 45 axis-angle numbers of joints 1..15
 NUM_FEATURES = 9 * (NUM_JOINTS - 1)  # 135 pose-corrective features
-_CHUNK = 64  # hands evaluated together in forward
 
 _FLOAT_FIELDS = (
     "v_template", "shapedirs", "posedirs", "J_regressor", "weights",
@@ -166,10 +165,6 @@ class HandModel:
         jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs).reshape(self.num_betas, -1)
         return j0, np.ascontiguousarray(jd)
 
-    @cached_property
-    def _levels(self) -> list[np.ndarray]:
-        return lbs.chain_levels(self.parents)
-
     # ------------------------------------------------------------------ evaluation
     def rest_joints(self, betas: np.ndarray | None = None) -> np.ndarray:
         """Rest joints ``J_regressor @ (v_template + shapedirs @ betas)``.
@@ -210,65 +205,35 @@ class HandModel:
         Returns vertices (B, V, 3) and joints (B, 16, 3); without any batch axis in the
         inputs, (V, 3) and (16, 3). Computed in the model's dtype.
         """
-        dt = self.dtype
-        pose, s_pose = _batch("hand_pose", hand_pose, NUM_POSE, dt)
-        args = [pose]
-        singles = [s_pose]
-        for name, x, n in (("betas", betas, self.num_betas), ("global_orient", global_orient, 3),
-                           ("transl", transl, 3)):
-            if x is None:
-                args.append(None)
-                continue
-            a, s = _batch(name, x, n, dt)
-            args.append(a)
-            singles.append(s)
-        pose, betas_b, orient_b, transl_b = args
-        bsz = _batch_size([a for a in args if a is not None])
-        if betas_b is None:
-            betas_b = np.zeros((1, self.num_betas), dt)
-        if orient_b is None:
-            orient_b = np.zeros((1, 3), dt)
-        if betas_b.shape[0] != bsz:
-            betas_b = np.repeat(betas_b, bsz, axis=0)
-        if orient_b.shape[0] != bsz:
-            orient_b = np.repeat(orient_b, bsz, axis=0)
-        if pose.shape[0] != bsz:
-            pose = np.repeat(pose, bsz, axis=0)
-        full_pose = np.concatenate([orient_b, pose], axis=1).reshape(bsz, NUM_JOINTS, 3)
-
-        rot = lbs.rodrigues(full_pose)  # (B, 16, 3, 3)
-        coeffs = np.concatenate([betas_b, lbs.pose_features(rot)], axis=1)  # (B, S + 135)
-        j0, jd = self._joint_basis
-        rest = j0 + (betas_b @ jd).reshape(bsz, NUM_JOINTS, 3)
-        joints, a = lbs.rigid_transforms(rot, rest, self.parents, self._levels)
-        if bsz <= _CHUNK:
-            verts = self._skin(coeffs, a)
+        e = self._engine
+        dt = e.dtype
+        if hand_pose is None:
+            raise ValueError(f"hand_pose: expected shape ({NUM_POSE},) or (B, {NUM_POSE}), got None")
+        pose, s_pose = _arg("hand_pose", hand_pose, NUM_POSE, dt)
+        betas, s_betas = _arg("betas", betas, self.num_betas, dt)
+        orient, s_orient = _arg("global_orient", global_orient, 3, dt)
+        transl, s_transl = _arg("transl", transl, 3, dt)
+        if s_pose and s_betas and s_orient and s_transl:
+            bsz = 1
         else:
-            verts = np.empty((bsz, self.num_verts, 3), dt)
-            for lo in range(0, bsz, _CHUNK):  # chunks keep the per-vertex work in cache
-                verts[lo:lo + _CHUNK] = self._skin(coeffs[lo:lo + _CHUNK], a[lo:lo + _CHUNK])
-        if transl_b is not None:
-            verts += transl_b[:, None, :]
-            joints += transl_b[:, None, :]
+            bsz = _batch_size([a for a in (pose, betas, orient, transl)
+                               if a is not None and a.ndim == 2])
+        verts, joints = e.run(pose, betas, orient, transl, bsz)
+        if transl is not None and not e.fold_transl:
+            t = transl.reshape(-1, 1, 3)
+            verts += t
+            joints += t
         keypoints = None
         if self.tip_vertex_ids is not None:
             keypoints = np.concatenate([joints, verts[:, self.tip_vertex_ids]], axis=1)
-        if all(singles):
+        if s_pose and s_betas and s_orient and s_transl:
             verts, joints = verts[0], joints[0]
             keypoints = None if keypoints is None else keypoints[0]
         return ForwardOutput(verts, joints, keypoints)
 
-    def _skin(self, coeffs: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """coeffs (B, S + 135), transforms a (B, 16, 3, 4) -> posed vertices (B, V, 3)."""
-        v_t, w_t = self._soa
-        # (B x (S + 135)) x ((S + 135) x 3V) -> B x 3 x V; one hand is a faster vector product
-        flat = coeffs[0] @ self._blend_dirs if len(coeffs) == 1 else coeffs @ self._blend_dirs
-        v_posed = v_t + flat.reshape(-1, 3, self.num_verts)
-        skinned = lbs.skin(w_t, a, v_posed)  # (B, 3, V)
-        verts = np.empty((skinned.shape[0], self.num_verts, 3), skinned.dtype)
-        for c in range(3):  # per-coordinate copies: much faster than a generic transpose
-            verts[..., c] = skinned[:, c]
-        return verts
+    @cached_property
+    def _engine(self) -> Engine:
+        return Engine(self)
 
     def pose_from_pca(self, coeffs: np.ndarray) -> np.ndarray:
         """Hand pose from PCA coefficients: ``coeffs @ hands_components[:n] + hands_mean``.
@@ -351,6 +316,19 @@ def _batch(name: str, x, width: int, dtype) -> tuple[np.ndarray, bool]:
     if not np.isfinite(a).all():
         raise ValueError(f"{name}: contains NaN or infinite values")
     return a, single
+
+
+def _arg(name: str, x, width: int, dtype) -> tuple[np.ndarray | None, bool]:
+    """An input as (width,) or (B, width) in ``dtype`` (None stays None), and whether unbatched."""
+    if x is None:
+        return None, True
+    try:
+        a = np.asarray(x, dtype=dtype)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name}: not a numeric array ({e})") from None
+    if not (a.ndim in (1, 2) and a.shape[-1] == width):
+        raise ValueError(f"{name}: expected shape ({width},) or (B, {width}), got {a.shape}")
+    return a, a.ndim == 1
 
 
 def _batch_size(arrays) -> int:

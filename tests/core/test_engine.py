@@ -1,0 +1,88 @@
+"""The fast evaluation path (mano_core.engine): other kinematic trees, reused buffers, threads."""
+
+import copy
+import pickle
+import threading
+
+import numpy as np
+import pytest
+
+import reference as ref
+from synth import make_model, random_params
+
+
+def _check_against_reference(m, p, atol=1e-12):
+    out = m.forward(**p)
+    for b in range(len(p["hand_pose"])):
+        v, j = ref.forward(m, p["betas"][b], p["hand_pose"][b], p["global_orient"][b],
+                           p["transl"][b])
+        np.testing.assert_allclose(out.vertices[b], v, rtol=0, atol=atol)
+        np.testing.assert_allclose(out.joints[b], j, rtol=0, atol=atol)
+
+
+@pytest.mark.parametrize("parents", [
+    [-1] + list(range(15)),  # one long chain: a single joint per level
+    [-1, 0, 0, 1, 1, 2, 3, 0, 7, 5, 9, 4, 11, 6, 13, 8],  # uneven levels, parents gathered
+])
+def test_other_kinematic_trees(parents, rng):
+    m = make_model(3).replace(parents=np.array(parents))
+    assert not m._engine.finger_major
+    _check_against_reference(m, random_params(rng, 3))
+    _check_against_reference(m, {k: v[:1] for k, v in random_params(rng, 1).items()})
+
+
+def test_weights_not_summing_to_one_add_transl_after(rng):
+    m = make_model(4)
+    m = m.replace(weights=m.weights * (1 + 5e-6))  # still valid (rows within 1e-4 of 1)
+    assert not m._engine.fold_transl
+    _check_against_reference(m, random_params(rng, 2))
+    p = {k: v[0] for k, v in random_params(rng, 1).items()}
+    v, j = ref.forward(m, p["betas"], p["hand_pose"], p["global_orient"], p["transl"])
+    np.testing.assert_allclose(m.forward(**p).vertices, v, rtol=0, atol=1e-12)
+
+
+def test_reused_buffers_forget_the_previous_call(model, rng):
+    p = {k: v[0] for k, v in random_params(rng, 1).items()}
+    model.forward(**p)  # fills the kept one-hand buffers
+    again = model.forward(None, p["hand_pose"])
+    fresh = make_model(0).forward(None, p["hand_pose"])
+    np.testing.assert_array_equal(again.vertices, fresh.vertices)
+    np.testing.assert_array_equal(again.joints, fresh.joints)
+    # results are new arrays, not views of the buffers
+    first = model.forward(**p)
+    kept = first.vertices.copy()
+    model.forward(None, np.zeros(45))
+    np.testing.assert_array_equal(first.vertices, kept)
+
+
+def test_non_finite_input_in_a_later_chunk(model, rng):
+    p = random_params(rng, 100)
+    p["transl"][90, 1] = np.inf
+    with pytest.raises(ValueError, match="transl: contains NaN or infinite"):
+        model.forward(**p)
+
+
+def test_threads_share_a_model(model, rng):
+    params = [{k: v[0] for k, v in random_params(rng, 1).items()} for _ in range(8)]
+    expected = [model.forward(**p).vertices for p in params]
+    errors = []
+
+    def work(offset):
+        for it in range(200):
+            i = (it + offset) % len(params)
+            if not np.array_equal(model.forward(**params[i]).vertices, expected[i]):
+                errors.append(i)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+
+
+def test_model_pickles_and_copies_after_use(model, rng):
+    p = random_params(rng, 2)
+    before = model.forward(**p).vertices
+    for other in (pickle.loads(pickle.dumps(model)), copy.deepcopy(model)):
+        np.testing.assert_array_equal(other.forward(**p).vertices, before)
