@@ -148,7 +148,7 @@ class HandModel:
     @cached_property
     def _blend_dirs(self) -> np.ndarray:
         """(S + 135, 3V): shape and pose blend shapes stacked, coordinate-major (``c V + v``)."""
-        s = self.shapedirs.transpose(2, 1, 0).reshape(self.num_betas, -1)
+        s = self.shapedirs.transpose(2, 1, 0).reshape(self.num_betas, 3 * self.num_verts)
         p = self.posedirs.transpose(2, 1, 0).reshape(NUM_FEATURES, -1)
         return np.ascontiguousarray(np.concatenate([s, p], axis=0))
 
@@ -162,7 +162,7 @@ class HandModel:
         """Rest joints as a linear function of betas: ``(16, 3)`` and ``(S, 48)``."""
         j0 = self.J_regressor @ self.v_template
         # (16 x V) x (V, 3, S) -> 16 x 3 x S
-        jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs).reshape(self.num_betas, -1)
+        jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs).reshape(self.num_betas, 48)
         return j0, np.ascontiguousarray(jd)
 
     # ------------------------------------------------------------------ evaluation

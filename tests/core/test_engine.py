@@ -86,3 +86,11 @@ def test_model_pickles_and_copies_after_use(model, rng):
     before = model.forward(**p).vertices
     for other in (pickle.loads(pickle.dumps(model)), copy.deepcopy(model)):
         np.testing.assert_array_equal(other.forward(**p).vertices, before)
+
+
+def test_no_shape_components_and_empty_batch(rng):
+    m = make_model(5, num_betas=0)
+    p = random_params(rng, 2, num_betas=0)
+    _check_against_reference(m, p)
+    out = m.forward(None, np.zeros((0, 45)))
+    assert out.vertices.shape == (0, m.num_verts, 3) and out.joints.shape == (0, 16, 3)
