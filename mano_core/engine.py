@@ -26,6 +26,8 @@ import threading
 
 import numpy as np
 
+from .lbs import joint_depths
+
 NUM_JOINTS = 16
 _CHUNK = 64  # hands skinned together: keeps the (B, 12, V) blended matrices in cache
 _TINY = 1e-30  # 4th component of each axis-angle row: keeps |aa| > 0, so sin(h)/h is defined
@@ -65,14 +67,6 @@ _SHIFT_COLS = np.array([4 * i + (i + d) % 3 for d in range(3) for i in range(3)]
                        + [4 * i + 3 for i in range(3)])
 
 
-def depth_order(parents: np.ndarray) -> np.ndarray:
-    """Joints sorted by depth (stable): ``order[n]`` is the joint at internal position n."""
-    depth = np.zeros(len(parents), dtype=int)
-    for k in range(1, len(parents)):
-        depth[k] = depth[parents[k]] + 1
-    return np.argsort(depth, kind="stable")
-
-
 class Engine:
     """Constants of one model for :meth:`evaluate` (built once per model, read-only)."""
 
@@ -80,14 +74,12 @@ class Engine:
         dt = model.dtype
         v, s = model.num_verts, model.num_betas
         parents = np.asarray(model.parents)
-        order = depth_order(parents)
+        depth = joint_depths(parents)
+        order = np.argsort(depth, kind="stable")  # order[n]: the joint at internal position n
         inv = np.argsort(order)
         self.dtype, self.num_verts, self.num_betas = dt, v, s
         self.order, self.inv = order, inv
         # per level: (children block, parents block or index array) in internal numbering
-        depth = np.zeros(NUM_JOINTS, dtype=int)
-        for k in range(1, NUM_JOINTS):
-            depth[k] = depth[parents[k]] + 1
         dsorted = depth[order]
         int_parent = inv[parents[order[1:]]]  # parent of internal joint n (n >= 1), internal
         self.levels = []
@@ -97,7 +89,7 @@ class Engine:
             ks = slice(int(kids[0]), int(kids[-1]) + 1)
             if np.all(pars == pars[0]):
                 ps = slice(int(pars[0]), int(pars[0]) + 1)  # broadcast one parent
-            elif np.all(np.diff(pars) == 1) and len(pars) == len(kids):
+            elif np.all(np.diff(pars) == 1):
                 ps = slice(int(pars[0]), int(pars[-1]) + 1)
             else:
                 ps = pars
@@ -308,13 +300,12 @@ class _Workspace:
         self.glob_t = glob[:, :, :3, 3]
         self.glob_top = glob[:, :, :3]
         self.skin_mats = np.empty((b, nj, 3, 4), dt)
-        n = b
         v = e.num_verts
-        self.vp_ext = np.empty((n, 5 * v), dt)
+        self.vp_ext = np.empty((b, 5 * v), dt)
         item = self.vp_ext.itemsize
-        self.vp_rows = np.ndarray((n, 3, 3 * v), dt, self.vp_ext, 0,
+        self.vp_rows = np.ndarray((b, 3, 3 * v), dt, self.vp_ext, 0,
                                   (5 * v * item, v * item, item))
-        self.sum = np.empty((n, 3 * v), dt)
+        self.sum = np.empty((b, 3 * v), dt)
         if b == 1:
             self.coeffs1 = self.coeffs[0]
             self.vp1 = self.vp_ext[0, :3 * v]

@@ -26,6 +26,7 @@ __all__ = [
     "rigid_transforms",
     "skin",
     "chain_levels",
+    "joint_depths",
 ]
 
 
@@ -70,11 +71,18 @@ def chain_levels(parents: np.ndarray) -> list[tuple[object, object]]:
     evenly spaced (MANO's fingers are), else an index array.
     """
     parents = np.asarray(parents)
+    depth = joint_depths(parents)
+    return [(_as_slice(np.flatnonzero(depth == d)), _as_slice(parents[depth == d]))
+            for d in range(1, depth.max() + 1)]
+
+
+def joint_depths(parents: np.ndarray) -> np.ndarray:
+    """Depth of each joint in the tree: parents (J,) int, -1 at joint 0, parents before children
+    -> (J,) int, 0 at the root."""
     depth = np.zeros(len(parents), dtype=int)
     for k in range(1, len(parents)):
         depth[k] = depth[parents[k]] + 1
-    return [(_as_slice(np.flatnonzero(depth == d)), _as_slice(parents[depth == d]))
-            for d in range(1, depth.max() + 1)]
+    return depth
 
 
 def _as_slice(idx: np.ndarray):

@@ -213,7 +213,8 @@ class HandModel:
         betas, s_betas = _arg("betas", betas, self.num_betas, dt)
         orient, s_orient = _arg("global_orient", global_orient, 3, dt)
         transl, s_transl = _arg("transl", transl, 3, dt)
-        if s_pose and s_betas and s_orient and s_transl:
+        single = s_pose and s_betas and s_orient and s_transl
+        if single:
             bsz = 1
         else:
             bsz = _batch_size([a for a in (pose, betas, orient, transl)
@@ -226,7 +227,7 @@ class HandModel:
         keypoints = None
         if self.tip_vertex_ids is not None:
             keypoints = np.concatenate([joints, verts[:, self.tip_vertex_ids]], axis=1)
-        if s_pose and s_betas and s_orient and s_transl:
+        if single:
             verts, joints = verts[0], joints[0]
             keypoints = None if keypoints is None else keypoints[0]
         return ForwardOutput(verts, joints, keypoints)
@@ -301,21 +302,11 @@ def _expect_shape(name: str, a: np.ndarray, shape: tuple) -> None:
 
 
 def _batch(name: str, x, width: int, dtype) -> tuple[np.ndarray, bool]:
-    """Check an input and give it a batch axis: (B, width) and whether it had none."""
-    try:
-        a = np.asarray(x, dtype=dtype)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: not a numeric array ({e})") from None
-    if a.ndim == 1 and a.shape[0] == width:
-        single = True
-        a = a[None]
-    elif a.ndim == 2 and a.shape[1] == width:
-        single = False
-    else:
-        raise ValueError(f"{name}: expected shape ({width},) or (B, {width}), got {a.shape}")
+    """Check an input (not None) and give it a batch axis: (B, width) and whether it had none."""
+    a, single = _arg(name, x, width, dtype)
     if not np.isfinite(a).all():
         raise ValueError(f"{name}: contains NaN or infinite values")
-    return a, single
+    return (a[None] if single else a), single
 
 
 def _arg(name: str, x, width: int, dtype) -> tuple[np.ndarray | None, bool]:
