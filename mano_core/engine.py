@@ -27,31 +27,25 @@ import threading
 import numpy as np
 
 from .lbs import joint_depths
+from .quaternion import R_MINUS_I
 
 NUM_JOINTS = 16
 _CHUNK = 64  # hands skinned together: keeps the (B, 12, V) blended matrices in cache
-_TINY = 1e-30  # 4th component of each axis-angle row: keeps |aa| > 0, so sin(h)/h is defined
 
-# R - I as a quadratic form of the unit quaternion (w, x, y, z): (R - I)[i, j] = q^T Q_ij q.
-_R_MINUS_I = {  # (i, j): {(a, b): coefficient}, symmetric cross terms split over (a, b), (b, a)
-    (0, 0): {(2, 2): -2, (3, 3): -2},
-    (0, 1): {(1, 2): 1, (2, 1): 1, (0, 3): -1, (3, 0): -1},
-    (0, 2): {(1, 3): 1, (3, 1): 1, (0, 2): 1, (2, 0): 1},
-    (1, 0): {(1, 2): 1, (2, 1): 1, (0, 3): 1, (3, 0): 1},
-    (1, 1): {(1, 1): -2, (3, 3): -2},
-    (1, 2): {(2, 3): 1, (3, 2): 1, (0, 1): -1, (1, 0): -1},
-    (2, 0): {(1, 3): 1, (3, 1): 1, (0, 2): -1, (2, 0): -1},
-    (2, 1): {(2, 3): 1, (3, 2): 1, (0, 1): 1, (1, 0): 1},
-    (2, 2): {(1, 1): -2, (2, 2): -2},
-}
+
+def tiny_angle(dtype) -> float:
+    """The 4th component of each axis-angle row: keeps ``|aa| > 0`` so ``sin(h) / h`` is defined.
+
+    Its half, squared, must stay a normal number of ``dtype`` (the batched path sums squares;
+    1e-30 underflowed to 0 in float32 and gave NaN), and it must be far too small to change
+    ``sin(h) / h`` or ``cos(h)`` of any angle: ``4 sqrt(finfo.tiny)``, 4.3e-19 in float32.
+    """
+    return 4.0 * float(np.sqrt(np.finfo(dtype).tiny))
 
 
 def _quaternion_maps() -> tuple[np.ndarray, np.ndarray]:
     """``(16, 9)``: vec(q q^T) -> vec(R - I); ``(16, 12)``: vec(q q^T) -> top 3x4 of [R | 0]."""
-    rmi = np.zeros((4, 4, 3, 3))
-    for (i, j), terms in _R_MINUS_I.items():
-        for (a, b), c in terms.items():
-            rmi[a, b, i, j] = c
+    rmi = R_MINUS_I
     top = np.zeros((4, 4, 3, 4))
     top[..., :3] = rmi
     for i in range(3):  # R = (R - I) + |q|^2 I
@@ -103,11 +97,11 @@ class Engine:
         self.one = self.n_rmi
         self.nc = self.one + 1 + s  # [R - I | 1 | betas]
         self.tr = self.nc  # transl follows the betas: [1 | betas | transl] drives the joints
-        self.aa = self.nc + 3  # 16 x 4 axis-angle rows, 4th column _TINY
+        self.aa = self.nc + 3  # 16 x 4 axis-angle rows, 4th column tiny_angle
         self.width = self.aa + 4 * NUM_JOINTS
         row = np.zeros(self.width, dt)
         row[self.one] = 1
-        row[self.aa:].reshape(NUM_JOINTS, 4)[:, 3] = _TINY
+        row[self.aa:].reshape(NUM_JOINTS, 4)[:, 3] = tiny_angle(dt)
         self.row0 = row
 
         pose_rows = model._blend_dirs[s:].reshape(15, 9, 3 * v)[order[1:] - 1].reshape(-1, 3 * v)
@@ -320,6 +314,7 @@ class _Workspace:
 
 def _view(a: np.ndarray, shape: tuple) -> np.ndarray:
     """``a`` reshaped without copying (raises if a copy would be needed): writes must land in ``a``."""
-    v = a.view()
-    v.shape = shape
+    v = a.reshape(shape)
+    if v.__array_interface__["data"][0] != a.__array_interface__["data"][0] or v.base is None:
+        raise ValueError(f"cannot view an array of shape {a.shape} as {shape} without a copy")
     return v

@@ -4,7 +4,7 @@ Shapes as in :mod:`mano_core.lbs` (V vertices, J = 16 joints, P = 135 pose featu
 
 A bone k has its head at joint ``J_k``, its rest orientation ``B_k`` (3x3, armature space,
 columns = the bone's x, y, z axes, y pointing head -> tail) and a local pose quaternion
-``Q_k``. MANO's relative rotation is then ``R_k = B_k Q_k B_k^T`` (design notes section 4), so
+``Q_k``. MANO's relative rotation is then ``R_k = B_k Q_k B_k^T``, so
 
 * ``R_k - I = B_k (Q_k - I) B_k^T``: the pose blend shapes can be rebased into bone frames,
   ``P'[c, d] = sum_ab B[a, c] B[b, d] P[a, b]`` per joint block, and each corrective then
@@ -24,6 +24,7 @@ import numpy as np
 from .lbs import rodrigues
 from .mirror import M as MIRROR
 from .naming import JOINT_NAMES
+from .quaternion import axis_angle_to_quat, quat_to_axis_angle
 
 __all__ = [
     "BoneFrames",
@@ -33,11 +34,7 @@ __all__ = [
     "bone_frames",
     "mirror_frames",
     "rebase_posedirs",
-    "quat_minus_identity",
     "QUAT_MINUS_I_EXPRESSIONS",
-    "quat_to_matrix",
-    "axis_angle_to_quat",
-    "quat_to_axis_angle",
     "pose_to_bone_quats",
     "bone_quats_to_pose",
     "transl_to_wrist_location",
@@ -188,7 +185,8 @@ def rebase_posedirs(posedirs: np.ndarray, rest: np.ndarray) -> np.ndarray:
 
 
 #: ``(Q - I)[i, j]`` of a unit quaternion (w, x, y, z), row-major, as Blender simple
-#: expressions (products only, no ``**``), each with the variables it reads.
+#: expressions (products only, no ``**``), each with the variables it reads; the same
+#: quadratics as :func:`mano_core.quaternion.quat_minus_identity`.
 QUAT_MINUS_I_EXPRESSIONS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("-2*(y*y+z*z)", ("y", "z")),
     ("2*(x*y-w*z)", ("w", "x", "y", "z")),
@@ -200,48 +198,6 @@ QUAT_MINUS_I_EXPRESSIONS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("2*(y*z+w*x)", ("w", "x", "y", "z")),
     ("-2*(x*x+y*y)", ("x", "y")),
 )
-
-
-def quat_minus_identity(q: np.ndarray) -> np.ndarray:
-    """``Q - I`` of unit quaternions, the same quadratics as the drivers.
-
-    q : (..., 4) (w, x, y, z) -> (..., 3, 3).
-    """
-    q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return 2.0 * np.stack([
-        np.stack([-(y * y + z * z), x * y - w * z, x * z + w * y], -1),
-        np.stack([x * y + w * z, -(x * x + z * z), y * z - w * x], -1),
-        np.stack([x * z - w * y, y * z + w * x, -(x * x + y * y)], -1),
-    ], -2)
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices of quaternions (normalized here): (..., 4) -> (..., 3, 3)."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.eye(3) + quat_minus_identity(q)
-
-
-def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z) of axis-angle vectors: (..., 3) -> (..., 4)."""
-    aa = np.asarray(aa, dtype=float)
-    angle = np.linalg.norm(aa, axis=-1, keepdims=True)
-    half = 0.5 * angle
-    # sin(t/2)/t, with its limit 1/2 at t = 0
-    scale = np.where(angle < 1e-12, 0.5, np.sin(half) / np.where(angle < 1e-12, 1.0, angle))
-    return np.concatenate([np.cos(half), aa * scale], axis=-1)
-
-
-def quat_to_axis_angle(q: np.ndarray) -> np.ndarray:
-    """Axis-angle vectors (angle in [0, pi]) of quaternions: (..., 4) -> (..., 3)."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    q = np.where(q[..., :1] < 0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, q[..., :1])
-    return v * np.where(s < 1e-12, 2.0, angle / np.where(s < 1e-12, 1.0, s))
 
 
 def pose_to_bone_quats(

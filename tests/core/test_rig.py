@@ -7,6 +7,8 @@ from mano_core import rig
 from mano_core.lbs import rodrigues
 from mano_core.model import HandModel
 from mano_core.naming import PARENTS
+from mano_core.quaternion import (axis_angle_to_quat, quat_minus_identity, quat_to_axis_angle,
+                                  quat_to_matrix)
 
 M = np.diag([-1.0, 1.0, 1.0])
 
@@ -93,8 +95,8 @@ def test_expressions_equal_quadratics():
     rng = np.random.default_rng(5)
     q = rng.normal(size=(50, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    ref = rig.quat_to_matrix(q) - np.eye(3)
-    mine = rig.quat_minus_identity(q)
+    ref = quat_to_matrix(q) - np.eye(3)
+    mine = quat_minus_identity(q)
     assert np.allclose(mine, ref)
     for e, (expr, names) in enumerate(rig.QUAT_MINUS_I_EXPRESSIONS):
         assert "**" not in expr
@@ -107,10 +109,10 @@ def test_expressions_equal_quadratics():
 def test_quat_matrix_matches_rodrigues():
     rng = np.random.default_rng(6)
     aa = rng.normal(scale=1.5, size=(100, 3))
-    assert np.allclose(rig.quat_to_matrix(rig.axis_angle_to_quat(aa)), rodrigues(aa), atol=1e-12)
-    back = rig.quat_to_axis_angle(rig.axis_angle_to_quat(aa))
+    assert np.allclose(quat_to_matrix(axis_angle_to_quat(aa)), rodrigues(aa), atol=1e-12)
+    back = quat_to_axis_angle(axis_angle_to_quat(aa))
     assert np.allclose(rodrigues(back), rodrigues(aa), atol=1e-12)
-    assert np.allclose(rig.axis_angle_to_quat(np.zeros(3)), [1, 0, 0, 0])
+    assert np.allclose(axis_angle_to_quat(np.zeros(3)), [1, 0, 0, 0])
 
 
 def test_pose_to_bone_quats_and_back():
@@ -121,7 +123,7 @@ def test_pose_to_bone_quats_and_back():
     q = rig.pose_to_bone_quats(hp, go, f.rest)
     assert q.shape == (16, 4)
     r = rodrigues(np.concatenate([go, hp]).reshape(16, 3))
-    assert np.allclose(f.rest @ rig.quat_to_matrix(q) @ np.swapaxes(f.rest, 1, 2), r, atol=1e-12)
+    assert np.allclose(f.rest @ quat_to_matrix(q) @ np.swapaxes(f.rest, 1, 2), r, atol=1e-12)
     hp2, go2 = rig.bone_quats_to_pose(q, f.rest)
     assert np.allclose(rodrigues(hp2.reshape(15, 3)), r[1:], atol=1e-12)
     assert np.allclose(rodrigues(go2), r[0], atol=1e-12)
@@ -147,7 +149,7 @@ def _bone_skinning(m, frames, betas, quats, loc):
     pose = np.empty((16, 4, 4))
     for k in range(16):
         local = np.eye(4)
-        local[:3, :3] = rig.quat_to_matrix(quats[k])
+        local[:3, :3] = quat_to_matrix(quats[k])
         if k == 0:
             local[:3, 3] = loc
             pose[k] = rest4[k] @ local
@@ -155,7 +157,7 @@ def _bone_skinning(m, frames, betas, quats, loc):
             p = m.parents[k]
             pose[k] = pose[p] @ np.linalg.inv(rest4[p]) @ rest4[k] @ local
     a = pose @ np.linalg.inv(rest4)
-    feat = (rig.quat_to_matrix(quats[1:]) - np.eye(3)).reshape(135)
+    feat = (quat_to_matrix(quats[1:]) - np.eye(3)).reshape(135)
     pd = rig.rebase_posedirs(m.posedirs, fr.rest)
     v = m.v_template + m.shapedirs @ betas + pd @ feat
     t = np.einsum("vk,kab->vab", m.weights, a)
