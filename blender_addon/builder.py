@@ -48,7 +48,7 @@ def prepare(model) -> RigData:
     tips = None if model.tip_vertex_ids is None else model.v_template[model.tip_vertex_ids]
     frames = rig.bone_frames(model.rest_joints(), model.parents, model.side, tips)
     names = tuple(naming.bone_name(k, model.side) for k in range(len(naming.JOINT_NAMES)))
-    return RigData(model, frames, rig.joint_basis(model), names)
+    return RigData(model, frames, model.joint_basis(), names)
 
 
 def build_hands(context, models, location=(0.0, 0.0, 0.0)) -> list:

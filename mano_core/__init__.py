@@ -15,12 +15,14 @@ from .errors import ModelFormatError, SideWarning
 from .formats import load, save, side_from_skeleton
 from .mirror import M, mirror, mirror_points, mirror_pose
 from .model import ForwardOutput, HandModel
+from .params import HandParams, read_params_file, write_params_file
 from .weights import prune_weights
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "AuditReport", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "M",
-    "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
-    "mirror_points", "mirror_pose", "naming", "prune_weights", "save", "side_from_skeleton", "__version__",
+    "AuditReport", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "HandParams",
+    "M", "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
+    "mirror_points", "mirror_pose", "naming", "prune_weights", "read_params_file", "save",
+    "side_from_skeleton", "write_params_file", "__version__",
 ]

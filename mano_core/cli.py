@@ -13,9 +13,12 @@ import numpy as np
 from .audit import audit
 from .default import default_model
 from .errors import ModelFormatError
-from .formats import atomic_write, load, save
+from .fileio import atomic_write
+from .formats import load, save
 from .mirror import mirror
-from .model import NUM_POSE, HandModel
+from .model import HandModel
+from .naming import NUM_POSE
+from .validate import float_array
 
 
 class UsageError(Exception):
@@ -77,14 +80,15 @@ def _floats(text: str | None, n: int | None, what: str) -> np.ndarray | None:
     if text is None:
         return None
     try:
-        vals = np.array([float(t) for t in text.replace(",", " ").split()])
+        vals = [float(t) for t in text.replace(",", " ").split()]
     except ValueError:
         raise UsageError(f"{what}: expected numbers, got {text!r}") from None
-    if n is not None and vals.size != n:
-        raise UsageError(f"{what}: expected {n} numbers, got {vals.size}")
-    if not np.all(np.isfinite(vals)):
-        raise UsageError(f"{what}: contains NaN or infinite values")
-    return vals
+    if n is not None and len(vals) != n:
+        raise UsageError(f"{what}: expected {n} numbers, got {len(vals)}")
+    try:
+        return float_array(what, vals)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
 
 
 def cmd_pose(a) -> int:

@@ -27,9 +27,9 @@ import threading
 import numpy as np
 
 from .lbs import joint_depths
+from .naming import NUM_JOINTS, NUM_POSE_FEATURES
 from .quaternion import R_MINUS_I
 
-NUM_JOINTS = 16
 _CHUNK = 64  # hands skinned together: keeps the (B, 12, V) blended matrices in cache
 
 
@@ -93,7 +93,7 @@ class Engine:
         self.pose_index = order[1:] - 1  # internal joint n >= 1 takes hand_pose joint order[n] - 1
 
         # coefficient layout of one hand's row in the work buffer
-        self.n_rmi = 9 * (NUM_JOINTS - 1)
+        self.n_rmi = NUM_POSE_FEATURES
         self.one = self.n_rmi
         self.nc = self.one + 1 + s  # [R - I | 1 | betas]
         self.tr = self.nc  # transl follows the betas: [1 | betas | transl] drives the joints

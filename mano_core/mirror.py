@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import NUM_JOINTS, HandModel
-from .naming import other_side
+from .model import HandModel
+from .naming import NUM_JOINTS, other_side
+from .validate import float_array
 
 #: The mirroring transformation of Eq. (1).
 M = np.diag([-1.0, 1.0, 1.0])
@@ -34,18 +35,18 @@ def mirror_pose(pose: np.ndarray) -> np.ndarray:
     pose : (..., 3k) float -> same shape. Works for ``hand_pose (..., 45)``,
     ``global_orient (..., 3)`` and full poses (..., 48).
     """
-    p = np.asarray(pose)
+    p = float_array("pose", pose, dtype=None)
     if p.ndim == 0 or p.shape[-1] % 3:
         raise ValueError(f"pose: last axis must be a multiple of 3, got shape {p.shape}")
-    return (p.reshape(p.shape[:-1] + (-1, 3)) * _AA_SIGN).reshape(p.shape)
+    return (p.reshape(p.shape[:-1] + (-1, 3)) * _AA_SIGN.astype(p.dtype)).reshape(p.shape)
 
 
 def mirror_points(points: np.ndarray) -> np.ndarray:
     """``p' = p M``: negate x. points : (..., 3) -> (..., 3). Also mirrors a translation."""
-    p = np.asarray(points)
+    p = float_array("points", points, dtype=None)
     if p.ndim == 0 or p.shape[-1] != 3:
         raise ValueError(f"points: last axis must be 3, got shape {p.shape}")
-    return p * _MDIAG
+    return p * _MDIAG.astype(p.dtype)
 
 
 def mirror_faces(faces: np.ndarray) -> np.ndarray:

@@ -10,11 +10,9 @@ import numpy as np
 
 from .engine import Engine
 from .errors import ModelFormatError
-from .naming import JOINT_NAMES, check_side
-
-NUM_JOINTS = len(JOINT_NAMES)
-NUM_POSE = 3 * (NUM_JOINTS - 1)  # 45 axis-angle numbers of joints 1..15
-NUM_FEATURES = 9 * (NUM_JOINTS - 1)  # 135 pose-corrective features
+from .naming import NUM_JOINTS, NUM_POSE, NUM_POSE_FEATURES, check_side
+from . import validate
+from .validate import batch_size, batched
 
 _FLOAT_FIELDS = (
     "v_template", "shapedirs", "posedirs", "J_regressor", "weights",
@@ -96,7 +94,7 @@ class HandModel:
         if v < 4:
             raise ModelFormatError(f"v_template: needs at least 4 vertices, got {v}")
         _expect_shape("shapedirs", self.shapedirs, (v, 3, None))
-        _expect_shape("posedirs", self.posedirs, (v, 3, NUM_FEATURES))
+        _expect_shape("posedirs", self.posedirs, (v, 3, NUM_POSE_FEATURES))
         _expect_shape("J_regressor", self.J_regressor, (NUM_JOINTS, v))
         _expect_shape("weights", self.weights, (v, NUM_JOINTS))
         _expect_shape("parents", self.parents, (NUM_JOINTS,))
@@ -118,6 +116,10 @@ class HandModel:
             raise ModelFormatError("faces: no triangles")
         if self.faces.min() < 0 or self.faces.max() >= v:
             raise ModelFormatError(f"faces: vertex index out of range 0..{v - 1}")
+        unused = np.setdiff1d(np.arange(v), self.faces)
+        if unused.size:  # exporters drop such vertices, shifting every later vertex index
+            raise ModelFormatError(f"faces: {unused.size} vertices belong to no face "
+                                   f"(first: {unused[0]}); every vertex must be in a triangle")
         sums = self.weights.sum(axis=1)
         bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-4)
         if bad.size:
@@ -149,7 +151,7 @@ class HandModel:
     def _blend_dirs(self) -> np.ndarray:
         """(S + 135, 3V): shape and pose blend shapes stacked, coordinate-major (``c V + v``)."""
         s = self.shapedirs.transpose(2, 1, 0).reshape(self.num_betas, 3 * self.num_verts)
-        p = self.posedirs.transpose(2, 1, 0).reshape(NUM_FEATURES, -1)
+        p = self.posedirs.transpose(2, 1, 0).reshape(NUM_POSE_FEATURES, -1)
         return np.ascontiguousarray(np.concatenate([s, p], axis=0))
 
     @cached_property
@@ -163,7 +165,13 @@ class HandModel:
         j0 = self.J_regressor @ self.v_template
         # (16 x V) x (V, 3, S) -> 16 x 3 x S
         jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs).reshape(self.num_betas, 48)
-        return j0, np.ascontiguousarray(jd)
+        return _readonly(j0), _readonly(np.ascontiguousarray(jd))
+
+    def joint_basis(self) -> np.ndarray:
+        """Rest joints as a linear function of betas, ``J(b) = basis[0] + sum_n b_n basis[1 + n]``:
+        (1 + S, 16, 3) float (a new array)."""
+        j0, jd = self._joint_basis
+        return np.concatenate([j0[None], jd.reshape(-1, NUM_JOINTS, 3)], axis=0)
 
     # ------------------------------------------------------------------ evaluation
     def rest_joints(self, betas: np.ndarray | None = None) -> np.ndarray:
@@ -174,16 +182,16 @@ class HandModel:
         j0, jd = self._joint_basis
         if betas is None:
             return j0.copy()
-        b, single = _batch("betas", betas, self.num_betas, self.dtype)
-        out = j0 + (b @ jd).reshape(-1, NUM_JOINTS, 3)
+        b, single = batched("betas", betas, self.num_betas, self.dtype, finite=True)
+        out = j0 + (np.atleast_2d(b) @ jd).reshape(-1, NUM_JOINTS, 3)
         return out[0] if single else out
 
     def shaped_vertices(self, betas: np.ndarray | None = None) -> np.ndarray:
         """Rest mesh of a shape, ``v_template + shapedirs @ betas``: (V, 3) or (B, V, 3)."""
         if betas is None:
             return self.v_template.copy()
-        b, single = _batch("betas", betas, self.num_betas, self.dtype)
-        offsets = (b @ self._blend_dirs[: self.num_betas]).reshape(-1, 3, self.num_verts)
+        b, single = batched("betas", betas, self.num_betas, self.dtype, finite=True)
+        offsets = (np.atleast_2d(b) @ self._blend_dirs[: self.num_betas]).reshape(-1, 3, self.num_verts)
         out = self.v_template + offsets.transpose(0, 2, 1)
         return out[0] if single else out
 
@@ -209,16 +217,16 @@ class HandModel:
         dt = e.dtype
         if hand_pose is None:
             raise ValueError(f"hand_pose: expected shape ({NUM_POSE},) or (B, {NUM_POSE}), got None")
-        pose, s_pose = _arg("hand_pose", hand_pose, NUM_POSE, dt)
-        betas, s_betas = _arg("betas", betas, self.num_betas, dt)
-        orient, s_orient = _arg("global_orient", global_orient, 3, dt)
-        transl, s_transl = _arg("transl", transl, 3, dt)
+        pose, s_pose = batched("hand_pose", hand_pose, NUM_POSE, dt)
+        betas, s_betas = batched("betas", betas, self.num_betas, dt)
+        orient, s_orient = batched("global_orient", global_orient, 3, dt)
+        transl, s_transl = batched("transl", transl, 3, dt)
         single = s_pose and s_betas and s_orient and s_transl
         if single:
             bsz = 1
         else:
-            bsz = _batch_size([a for a in (pose, betas, orient, transl)
-                               if a is not None and a.ndim == 2])
+            bsz = batch_size([a for a in (pose, betas, orient, transl)
+                              if a is not None and a.ndim == 2])
         verts, joints = e.run(pose, betas, orient, transl, bsz)
         if transl is not None and not e.fold_transl:
             t = transl.reshape(-1, 1, 3)
@@ -242,12 +250,7 @@ class HandModel:
         coeffs : (B, n) or (n,), n <= 45 -> (B, 45) or (45,). This is smplx's ``use_pca=True,
         flat_hand_mean=False`` convention; pass the result to :meth:`forward`.
         """
-        c = np.asarray(coeffs)
-        if c.ndim not in (1, 2) or not 1 <= c.shape[-1] <= NUM_POSE:
-            raise ValueError(f"coeffs: expected shape (n,) or (B, n) with 1 <= n <= 45, got {c.shape}")
-        c, single = _batch("coeffs", c, c.shape[-1], self.dtype)
-        out = c @ self.hands_components[: c.shape[1]] + self.hands_mean
-        return out[0] if single else out
+        return pose_from_pca(coeffs, self.hands_components, self.hands_mean)
 
     # ------------------------------------------------------------------ variants
     def astype(self, dtype) -> "HandModel":
@@ -263,6 +266,20 @@ class HandModel:
 
 
 # ---------------------------------------------------------------------- helpers
+def pose_from_pca(coeffs, components: np.ndarray, mean: np.ndarray | None) -> np.ndarray:
+    """``coeffs @ components[:n] + mean``: (n,) or (B, n), 1 <= n <= 45 -> (45,) or (B, 45).
+
+    components : (45, 45) pose PCA basis (rows); mean : (45,), or None for smplx's
+    ``flat_hand_mean=True`` (no mean added). Computed in the dtype of ``components``.
+    """
+    c = validate.float_array("coeffs", coeffs, None, np.result_type(components.dtype, np.float32))
+    if c.ndim not in (1, 2) or not 1 <= c.shape[-1] <= NUM_POSE:
+        raise ValueError(f"coeffs: expected shape (n,) or (B, n) with 1 <= n <= {NUM_POSE}, "
+                         f"got {c.shape}")
+    out = c @ components[: c.shape[-1]]
+    return out if mean is None else out + mean
+
+
 def _common_float_dtype(arrays) -> np.dtype:
     kinds = {np.asarray(a).dtype for a in arrays}
     return np.dtype(np.float32) if kinds == {np.dtype(np.float32)} else np.dtype(np.float64)
@@ -270,10 +287,9 @@ def _common_float_dtype(arrays) -> np.dtype:
 
 def _as_float(name: str, x, dtype) -> np.ndarray:
     try:
-        a = np.array(x, dtype=dtype, copy=True)
-    except (TypeError, ValueError) as e:
-        raise ModelFormatError(f"{name}: not a numeric array ({e})") from None
-    return a
+        return np.array(validate.float_array(name, x, None, dtype, finite=False), copy=True)
+    except ValueError as e:
+        raise ModelFormatError(str(e)) from None
 
 
 def _as_int(name: str, x) -> np.ndarray:
@@ -299,31 +315,3 @@ def _expect_shape(name: str, a: np.ndarray, shape: tuple) -> None:
     if not ok:
         want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
         raise ModelFormatError(f"{name}: expected shape {want}, got {a.shape}")
-
-
-def _batch(name: str, x, width: int, dtype) -> tuple[np.ndarray, bool]:
-    """Check an input (not None) and give it a batch axis: (B, width) and whether it had none."""
-    a, single = _arg(name, x, width, dtype)
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return (a[None] if single else a), single
-
-
-def _arg(name: str, x, width: int, dtype) -> tuple[np.ndarray | None, bool]:
-    """An input as (width,) or (B, width) in ``dtype`` (None stays None), and whether unbatched."""
-    if x is None:
-        return None, True
-    try:
-        a = np.asarray(x, dtype=dtype)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: not a numeric array ({e})") from None
-    if not (a.ndim in (1, 2) and a.shape[-1] == width):
-        raise ValueError(f"{name}: expected shape ({width},) or (B, {width}), got {a.shape}")
-    return a, a.ndim == 1
-
-
-def _batch_size(arrays) -> int:
-    sizes = {a.shape[0] for a in arrays} - {1}
-    if len(sizes) > 1:
-        raise ValueError(f"inputs have different batch sizes {sorted(sizes)}")
-    return sizes.pop() if sizes else 1

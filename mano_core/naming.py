@@ -26,14 +26,19 @@ KEYPOINT_NAMES: tuple[str, ...] = JOINT_NAMES + TIP_NAMES
 
 #: Fingertip vertex ids used by smplx for MANO's topology (778 vertices), order as TIP_NAMES.
 SMPLX_TIP_VERTEX_IDS: tuple[int, ...] = (744, 320, 443, 554, 671)
+#: Fingertip vertex ids used by manopth for MANO's right hand, order as TIP_NAMES.
+MANOPTH_TIP_VERTEX_IDS: tuple[int, ...] = (745, 317, 444, 556, 673)
 
 SIDES: tuple[str, ...] = ("right", "left")
 
 #: Custom property on Blender objects holding the side.
 SIDE_PROPERTY = "mano_side"
 
-NUM_BETAS = 10
-NUM_POSE_FEATURES = 135  # 15 joints x 3 x 3
+NUM_JOINTS = len(JOINT_NAMES)  # 16: the wrist and 3 per digit
+NUM_POSE = 3 * (NUM_JOINTS - 1)  # 45 axis-angle numbers of joints 1..15 (hand_pose)
+NUM_POSE_FEATURES = 9 * (NUM_JOINTS - 1)  # 135 pose-corrective features, (R_k - I) of joints 1..15
+NUM_BETAS = 10  # shape components of MANO (and of the bundled hand)
+NUM_KEYPOINTS = len(KEYPOINT_NAMES)  # 21
 
 
 def check_side(side: str) -> str:

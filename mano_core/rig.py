@@ -39,7 +39,6 @@ __all__ = [
     "bone_quats_to_pose",
     "transl_to_wrist_location",
     "wrist_location_to_transl",
-    "joint_basis",
 ]
 
 _WRIST, _INDEX1, _MIDDLE1, _PINKY1 = 0, 1, 4, 7
@@ -244,12 +243,3 @@ def transl_to_wrist_location(transl: np.ndarray, rest0: np.ndarray) -> np.ndarra
 def wrist_location_to_transl(location: np.ndarray, rest0: np.ndarray) -> np.ndarray:
     """MANO translation of a wrist pose-bone location: ``B_0 loc``, (..., 3) -> (..., 3)."""
     return np.asarray(location, dtype=float) @ np.asarray(rest0, dtype=float).T
-
-
-def joint_basis(model) -> np.ndarray:
-    """Rest joints as a linear function of betas: ``J(beta) = basis[0] + sum_n beta_n basis[1 + n]``.
-
-    model : a :class:`mano_core.HandModel` -> (1 + S, 16, 3) float.
-    """
-    j0, jd = model._joint_basis  # (16, 3), (S, 48)
-    return np.concatenate([j0[None], jd.reshape(-1, 16, 3)], axis=0)

@@ -7,19 +7,19 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ModelFormatError, SideWarning
+from ..fileio import atomic_write
 from ..model import HandModel
 from ..naming import check_side
 from . import mano_pkl, npz
+from .arrays import read_file_bytes
 
 _READERS = {".pkl": mano_pkl.read, ".npz": npz.read}
-_MAX_FILE = 1 << 30
 
 
 def load(path: str | os.PathLike, side: str | None = None) -> HandModel:
@@ -37,12 +37,7 @@ def load(path: str | os.PathLike, side: str | None = None) -> HandModel:
     reader = _READERS.get(p.suffix.lower())
     if reader is None:
         raise ModelFormatError(f"{p}: unknown model format {p.suffix!r} (use .pkl or .npz)")
-    if p.stat().st_size > _MAX_FILE:
-        raise ModelFormatError(f"{p}: file too large for a hand model")
-    data = p.read_bytes()
-    if not data:
-        raise ModelFormatError(f"{p}: empty file")
-    fields, meta = reader(data, str(p))
+    fields, meta = reader(read_file_bytes(p, what="model file"), str(p))
     if "hands_components" not in fields:
         warnings.warn(f"{p}: no pose PCA in the file; using the identity basis and a zero mean",
                       stacklevel=2)
@@ -86,35 +81,6 @@ def save(model: HandModel, path: str | os.PathLike) -> Path:
         raise ModelFormatError(f"{p}: unknown model format {p.suffix!r} (use .pkl or .npz)")
     atomic_write(p, data)
     return p
-
-
-def atomic_write(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        os.chmod(tmp, _new_file_mode(p))  # mkstemp makes 0600 files
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _new_file_mode(path: Path) -> int:
-    """The mode of the file being replaced, else what ``open`` would give under the umask."""
-    try:
-        return path.stat().st_mode & 0o777
-    except FileNotFoundError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
 
 
 def side_from_skeleton(joints: np.ndarray) -> str:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import io
 import json
-import zipfile
 
 import numpy as np
 
 from ..errors import ModelFormatError
 from ..model import HandModel
+from .arrays import read_npz
 
 FORMAT = "mano_hands.model"
 VERSION = 1
@@ -19,11 +19,7 @@ _ARRAYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "par
 
 def read(data: bytes, source: str) -> tuple[dict, dict]:
     """Decode an ``.npz`` model into HandModel keyword arguments and its metadata dict."""
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError, KeyError) as e:
-        raise ModelFormatError(f"{source}: not a readable .npz model ({e})") from None
+    arrays = read_npz(data, _ARRAYS + ("tip_vertex_ids", "meta"), source=source, text=("meta",))
     missing = [k for k in _ARRAYS if k not in arrays]
     if missing:
         raise ModelFormatError(f"{source}: not a MANO Hands model, missing {', '.join(missing)}")

@@ -30,6 +30,7 @@ def make_model(seed: int = 0, verts_per_joint: int = 6, num_betas: int = 10,
         reg[k, k * verts_per_joint:(k + 1) * verts_per_joint] = 1.0 / verts_per_joint
     w = rng.dirichlet(np.full(nj, 0.3), size=v)
     faces = np.stack([rng.permutation(v)[:3] for _ in range(2 * v)])
+    faces[:v] = (np.arange(v)[:, None] + [0, 1, 2]) % v  # every vertex in a face
     comps = np.linalg.qr(rng.normal(size=(45, 45)))[0].T
     tip_ids = rng.choice(v, size=5, replace=False) if tips else None
     m = mc.HandModel(

@@ -38,6 +38,9 @@ def bad(m, **changes):
                                         m.v_template)), "v_template: contains NaN"),
     (lambda m: dict(posedirs=np.full(m.posedirs.shape, np.inf)), "posedirs: contains NaN"),
     (lambda m: dict(shapedirs="not an array"), "shapedirs"),
+    (lambda m: dict(v_template=m.v_template + 1e-9j), "v_template: expected real numbers"),
+    (lambda m: dict(faces=m.faces[(m.faces != 5).all(axis=1)]),
+     "faces: 1 vertices belong to no face \\(first: 5\\)"),
 ])
 def test_bad_field_is_named(change, match):
     m = make_model(0)

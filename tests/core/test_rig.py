@@ -24,7 +24,7 @@ def _random_model(seed=0, v=60, side="right"):
         shapedirs=rng.normal(scale=0.01, size=(v, 3, 10)),
         posedirs=rng.normal(scale=0.01, size=(v, 3, 135)),
         J_regressor=jreg, weights=weights, parents=np.array(PARENTS),
-        faces=rng.integers(0, v, size=(30, 3)),
+        faces=(np.arange(v)[:, None] + [0, 1, 2]) % v,
         hands_components=np.linalg.qr(rng.normal(size=(45, 45)))[0],
         hands_mean=rng.normal(scale=0.1, size=45), side=side,
     )
@@ -141,7 +141,7 @@ def test_transl_location_roundtrip():
 
 def _bone_skinning(m, frames, betas, quats, loc):
     """Blender's armature evaluation written out: pose = parent_pose rest_p^-1 rest_k T(loc) Q."""
-    basis = rig.joint_basis(m)
+    basis = m.joint_basis()
     joints = basis[0] + np.tensordot(betas, basis[1:], axes=1)
     fr = frames.moved_to(joints)
     rest4 = np.tile(np.eye(4), (16, 1, 1))
@@ -182,7 +182,7 @@ def test_bone_skinning_equals_forward(side):
 def test_joint_basis_matches_rest_joints():
     m = _random_model(11)
     b = np.random.default_rng(12).normal(size=10)
-    basis = rig.joint_basis(m)
+    basis = m.joint_basis()
     assert basis.shape == (11, 16, 3)
     assert np.allclose(basis[0] + np.tensordot(b, basis[1:], axes=1), m.rest_joints(b))
 
