@@ -17,7 +17,7 @@ from ..fileio import atomic_write
 from ..model import HandModel
 from ..naming import check_side
 from . import mano_pkl, npz
-from .arrays import read_file_bytes
+from .arrays import MAX_ARRAY_BYTES, read_file_bytes, size_text
 
 _READERS = {".pkl": mano_pkl.read, ".npz": npz.read}
 
@@ -34,39 +34,66 @@ def load(path: str | os.PathLike, side: str | None = None) -> HandModel:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
+    try:
+        return _load(p, side)
+    except ModelFormatError as e:
+        if str(e).startswith(f"{p}:"):
+            raise
+        raise ModelFormatError(f"{p}: {e}") from e
+
+
+def _load(p: Path, side: str | None) -> HandModel:
     reader = _READERS.get(p.suffix.lower())
     if reader is None:
-        raise ModelFormatError(f"{p}: unknown model format {p.suffix!r} (use .pkl or .npz)")
+        raise ModelFormatError(f"unknown model format {p.suffix!r} (use .pkl or .npz)")
     fields, meta = reader(read_file_bytes(p, what="model file"), str(p))
+    _check_model_size(fields)
     if "hands_components" not in fields:
         warnings.warn(f"{p}: no pose PCA in the file; using the identity basis and a zero mean",
-                      stacklevel=2)
+                      stacklevel=3)
         fields["hands_components"] = np.eye(45)
         fields["hands_mean"] = np.zeros(45)
     stored = fields.pop("side", None)
     fields.setdefault("name", p.name)
-    try:
-        geometric = side_from_skeleton(np.asarray(fields["J_regressor"], float)
-                                       @ np.asarray(fields["v_template"], float))
-    except (ValueError, TypeError, IndexError):
-        geometric = None  # shapes are wrong: HandModel below names the field
+    geometric = _skeleton_side(fields["J_regressor"], fields["v_template"])
     if side is not None:
         chosen = check_side(side)
         if geometric is not None and geometric != chosen:
             warnings.warn(f"{p}: side={chosen!r} given, but the skeleton is a {geometric} hand",
-                          SideWarning, stacklevel=2)
+                          SideWarning, stacklevel=3)
     elif stored is not None:
         chosen = stored
     elif geometric is not None:
         chosen = geometric
     else:
         HandModel(side="right", **fields)  # raises first if a field is malformed
-        raise ModelFormatError(f"{p}: cannot tell left from right from the skeleton; pass side=")
+        raise ModelFormatError("cannot tell left from right from the skeleton; pass side=")
     named = side_from_filename(p.name)
     if named is not None and named != chosen:
         warnings.warn(f"{p}: the file name says {named}, but the model is a {chosen} hand",
-                      SideWarning, stacklevel=2)
+                      SideWarning, stacklevel=3)
     return HandModel(side=chosen, **fields)
+
+
+def _check_model_size(fields: dict) -> None:
+    """Refuse fields whose float64 copies (what HandModel makes) exceed the byte budget: one
+    array of a file may stand for several fields."""
+    total = sum(a.size * 8 for a in fields.values() if isinstance(a, np.ndarray))
+    if total > MAX_ARRAY_BYTES:
+        raise ModelFormatError(f"the model's arrays would take {size_text(total)} as float64, "
+                               f"over the {size_text(MAX_ARRAY_BYTES)} limit")
+
+
+def _skeleton_side(regressor: np.ndarray, template: np.ndarray) -> str | None:
+    """The side the rest skeleton shows, or None when the arrays are malformed or degenerate
+    (HandModel then names the bad field)."""
+    if not (template.ndim == 2 and template.shape[1] == 3
+            and regressor.shape == (16, template.shape[0])):
+        return None
+    try:
+        return side_from_skeleton(regressor.astype(float) @ template.astype(float))
+    except ValueError:
+        return None
 
 
 def save(model: HandModel, path: str | os.PathLike) -> Path:

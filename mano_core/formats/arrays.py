@@ -1,9 +1,13 @@
-"""Bounded reading of ``.npz`` files (model files and parameter files), no pickles ever.
+"""Bounded reading of model and parameter files: one byte budget, ``.npz`` without pickles.
+
+Every array built from one file (``.npz`` members, arrays and dense sparse matrices of a pickle)
+is charged to one :class:`ByteBudget` of :data:`MAX_ARRAY_BYTES` before it is allocated.
 
 ``read_npz`` reads only the members asked for; for each it checks, before decompressing, the
-zip entry's declared size and the ``.npy`` header's dtype and shape against one byte budget,
-then reads exactly the bytes the header declares. Anything else (not a zip, a member that is
-not ``.npy``, object or complex dtypes, sizes that disagree) is a :class:`ModelFormatError`.
+zip entry's declared size and the ``.npy`` header's dtype and shape against the budget, then
+reads exactly the bytes the header declares into the array. Anything else (not a zip, too many
+entries, a compression numpy does not write, a member that is not ``.npy``, object or complex
+dtypes, sizes that disagree) is a :class:`ModelFormatError`.
 """
 
 from __future__ import annotations
@@ -12,7 +16,6 @@ import io
 import math
 import os
 import zipfile
-import zlib
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -20,11 +23,43 @@ import numpy as np
 
 from ..errors import ModelFormatError
 
-#: Byte budget for all arrays read from one file: 64 x the size of a MANO model (~4 MB).
-MAX_ARRAY_BYTES = 256 << 20
+__all__ = ["MAX_ARRAY_BYTES", "MAX_FILE_BYTES", "MAX_NPZ_MEMBERS", "ByteBudget",
+           "read_file_bytes", "read_npz", "npz_members"]
+
+#: Bytes all arrays built from one file may take together: 32 x the ~4 MB of an official MANO
+#: file's arrays (posedirs alone is 2.5 MB), e.g. a hand mesh of up to ~40,000 vertices.
+#: Loading holds the arrays and the model's copies of them, so it stays under ~2.5 x this.
+MAX_ARRAY_BYTES = 128 << 20
 #: Largest file read at all (a compressed .npz is smaller than its arrays).
 MAX_FILE_BYTES = MAX_ARRAY_BYTES
+#: Zip entries an .npz may have (a model has 11, a parameter file at most 10).
+MAX_NPZ_MEMBERS = 64
 _NUMERIC = "biuf"
+_CHUNK = 1 << 20
+_ZIP_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)  # what numpy.savez(_compressed) writes
+
+
+def size_text(n: int) -> str:
+    """``n`` bytes as text: '128 MiB', '3.2 KiB' or '12 bytes'."""
+    for unit, shift in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n >= 1 << shift:
+            return f"{n / (1 << shift):.3g} {unit}"
+    return f"{n} bytes"
+
+
+class ByteBudget:
+    """Bytes the arrays built from one file may still take; :meth:`charge` refuses going over."""
+
+    def __init__(self, limit: int = MAX_ARRAY_BYTES):
+        self.limit = self.left = int(limit)
+
+    def charge(self, nbytes: int, what: str) -> None:
+        """Take ``nbytes`` (a Python int, any size) for ``what``, or raise ModelFormatError."""
+        if nbytes > self.left:
+            raise ModelFormatError(
+                f"{what} needs {size_text(nbytes)}, over the {size_text(self.limit)} limit for "
+                f"all arrays of one file ({size_text(self.left)} left)")
+        self.left -= nbytes
 
 
 def read_file_bytes(path: str | os.PathLike, *, what: str = "file",
@@ -33,64 +68,84 @@ def read_file_bytes(path: str | os.PathLike, *, what: str = "file",
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{what} not found: {p}")
-    size = p.stat().st_size
-    if size > max_bytes:
-        raise ModelFormatError(f"{p}: {size} bytes is too large for a {what} "
-                               f"(limit {max_bytes >> 20} MiB)")
-    data = p.read_bytes()
+    with open(p, "rb") as f:
+        data = f.read(max_bytes + 1)  # never more, even if the file grows meanwhile
+    if len(data) > max_bytes:
+        raise ModelFormatError(f"{p}: too large for a {what} (limit {size_text(max_bytes)})")
     if not data:
         raise ModelFormatError(f"{p}: empty file")
     return data
 
 
+def npz_members(data: bytes, *, source: str = "file") -> list[str]:
+    """Member names of an ``.npz`` held in ``data`` (``.npy`` dropped), nothing decompressed."""
+    return list(_open_npz(data, source)[1])
+
+
 def read_npz(data: bytes, names: Iterable[str] | None = None, *, source: str = "file",
-             text: Iterable[str] = (), budget: int = MAX_ARRAY_BYTES) -> dict[str, np.ndarray]:
+             text: Iterable[str] = (), budget: int | ByteBudget = MAX_ARRAY_BYTES
+             ) -> dict[str, np.ndarray]:
     """Arrays of an ``.npz`` held in ``data``, keyed by member name without ``.npy``.
 
     names : the members to read (others are never decompressed); None reads every member.
         Missing names are simply absent from the result.
     text : members that may hold strings (unicode arrays, e.g. JSON metadata); every other
         member must be real numbers (bool, int, float).
-    budget : bytes all the arrays read may take together.
+    budget : bytes all the arrays read may take together (or a :class:`ByteBudget` to share).
     """
+    zf, members = _open_npz(data, source)
+    budget = budget if isinstance(budget, ByteBudget) else ByteBudget(budget)
+    wanted = list(members) if names is None else [n for n in dict.fromkeys(names) if n in members]
+    text = set(text)
+    out: dict[str, np.ndarray] = {}
+    for key in wanted:
+        info = members[key]
+        if not info.filename.endswith(".npy"):
+            raise ModelFormatError(f"{source}: member {info.filename!r} is not a .npy array")
+        if info.compress_type not in _ZIP_METHODS:
+            raise ModelFormatError(f"{source}: member {key!r} uses zip compression method "
+                                   f"{info.compress_type}; numpy writes only stored or deflated")
+        if info.file_size > budget.left + 65536:  # data + header (numpy's header limit)
+            raise ModelFormatError(f"{source}: member {key!r} declares "
+                                   f"{size_text(info.file_size)}, over the "
+                                   f"{size_text(budget.limit)} limit for all arrays of a file")
+        try:
+            with zf.open(info) as f:
+                out[key] = _read_npy(f, info.file_size, key in text, budget)
+        except ModelFormatError as e:
+            raise ModelFormatError(f"{source}: member {key!r}: {e}") from e
+        except Exception as e:  # zipfile, zlib and numpy's header parser on untrusted bytes
+            raise ModelFormatError(f"{source}: member {key!r} is corrupt or not an .npy array "
+                                   f"({type(e).__name__}: {clip(e)})") from e
+    return out
+
+
+def _open_npz(data: bytes, source: str) -> tuple[zipfile.ZipFile, dict[str, zipfile.ZipInfo]]:
+    # zipfile builds one object per central-directory record, each of which starts with this
+    # signature: counting it bounds that work before it is done.
+    if data.count(b"PK\x01\x02") > 4 * MAX_NPZ_MEMBERS:
+        raise ModelFormatError(f"{source}: not an .npz file of this project (too many zip entries)")
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         infos = zf.infolist()
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError) as e:
-        raise ModelFormatError(f"{source}: not a readable .npz file ({e})") from None
+    except Exception as e:  # zipfile on untrusted bytes: BadZipFile, ValueError, struct.error...
+        raise ModelFormatError(f"{source}: not a readable .npz file "
+                               f"({type(e).__name__}: {clip(e)})") from e
+    if len(infos) > MAX_NPZ_MEMBERS:
+        raise ModelFormatError(f"{source}: {len(infos)} zip entries, more than the "
+                               f"{MAX_NPZ_MEMBERS} an .npz of this project has")
     members: dict[str, zipfile.ZipInfo] = {}
     for info in infos:
         key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
         if key in members:
             raise ModelFormatError(f"{source}: member {key!r} appears twice")
         members[key] = info
-    wanted = list(members) if names is None else [n for n in dict.fromkeys(names) if n in members]
-    text = set(text)
-    out: dict[str, np.ndarray] = {}
-    left = budget
-    for key in wanted:
-        info = members[key]
-        if not info.filename.endswith(".npy"):
-            raise ModelFormatError(f"{source}: member {info.filename!r} is not a .npy array")
-        if info.file_size > left + 4096:  # header + data; the header is small
-            raise ModelFormatError(f"{source}: member {key!r} declares {info.file_size} bytes, "
-                                   f"over the {budget >> 20} MiB limit")
-        try:
-            with zf.open(info) as f:
-                arr = _read_npy(f, info.file_size, key in text, left)
-        except ModelFormatError as e:
-            raise ModelFormatError(f"{source}: member {key!r}: {e}") from None
-        except (zipfile.BadZipFile, zlib.error, OSError, ValueError, EOFError, RuntimeError,
-                NotImplementedError) as e:
-            raise ModelFormatError(f"{source}: member {key!r} is corrupt ({e})") from None
-        left -= arr.nbytes
-        out[key] = arr
-    return out
+    return zf, members
 
 
-def _read_npy(f, declared: int, allow_text: bool, left: int) -> np.ndarray:
-    """One ``.npy`` stream: header checked, then exactly its data bytes read."""
-    version = np.lib.format.read_magic(f)
+def _read_npy(f, declared: int, allow_text: bool, budget: ByteBudget) -> np.ndarray:
+    """One ``.npy`` stream: header checked, then exactly its data bytes read into the array."""
+    version = np.lib.format.read_magic(f)  # numpy's parser; errors are caught by read_npz
     if version == (1, 0):
         shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
     elif version == (2, 0):
@@ -99,17 +154,32 @@ def _read_npy(f, declared: int, allow_text: bool, left: int) -> np.ndarray:
         raise ModelFormatError(f"unsupported .npy version {version}")
     kinds = _NUMERIC + ("U" if allow_text else "")
     if dtype.kind not in kinds or dtype.subdtype is not None or dtype.names is not None:
-        raise ModelFormatError(f"dtype {dtype} is not allowed (real numbers only)")
+        what = "complex numbers" if dtype.kind == "c" else f"dtype {dtype}"
+        raise ModelFormatError(f"{what} not allowed (real numbers only)")
     if not all(isinstance(n, int) and n >= 0 for n in shape):
         raise ModelFormatError(f"bad shape {shape}")
     nbytes = math.prod(shape) * dtype.itemsize
-    if nbytes > left:
-        raise ModelFormatError(f"shape {shape} needs {nbytes} bytes, over the byte budget")
     header = f.tell()
     if header + nbytes != declared:
         raise ModelFormatError(f"shape {shape} needs {nbytes} bytes, the member holds "
                                f"{declared - header}")
-    raw = f.read(nbytes)
-    if len(raw) != nbytes:
-        raise ModelFormatError("truncated array data")
-    return np.frombuffer(raw, dtype).reshape(shape, order="F" if fortran else "C").copy()
+    budget.charge(nbytes, f"an array of shape {shape}")
+    arr = np.empty(shape, dtype, order="F" if fortran else "C")
+    raw = arr.reshape(-1, order="F" if fortran else "C").view(np.uint8)  # a view: no copy
+    filled = 0
+    while filled < nbytes:
+        chunk = f.read(min(_CHUNK, nbytes - filled))
+        if not chunk:
+            raise ModelFormatError("truncated array data")
+        raw[filled:filled + len(chunk)] = np.frombuffer(chunk, np.uint8)
+        filled += len(chunk)
+    if f.read(1):
+        raise ModelFormatError("more data than the header declares")
+    return arr
+
+
+def clip(text, n: int = 200) -> str:
+    """``str(text)`` (e.g. an exception's message) cut to ``n`` characters: messages may quote
+    file contents."""
+    s = str(text)
+    return s if len(s) <= n else s[:n] + "..."

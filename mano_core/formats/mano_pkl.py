@@ -13,12 +13,15 @@ from .safe_pickle import safe_load
 
 _ROOT = 4294967295  # the root's parent in MANO's kintree_table (uint32 -1)
 _REQUIRED = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table", "f")
+_FIELDS = {"v_template": "v_template", "shapedirs": "shapedirs", "posedirs": "posedirs",
+           "J_regressor": "J_regressor", "weights": "weights", "f": "faces"}
 
 
 def read(data: bytes, source: str) -> tuple[dict, dict]:
     """Decode a MANO pickle into HandModel keyword arguments and metadata.
 
-    Returns ``(fields, meta)``; ``fields`` lacks ``side`` unless the file stores one.
+    Returns ``(fields, meta)``; ``fields`` lacks ``side`` unless the file stores one. Every
+    field is a numeric numpy array or a string (the model's own checks follow).
     """
     obj = safe_load(data)
     if not isinstance(obj, dict):
@@ -26,36 +29,40 @@ def read(data: bytes, source: str) -> tuple[dict, dict]:
     missing = [k for k in _REQUIRED if k not in obj]
     if missing:
         raise ModelFormatError(f"{source}: not a MANO model, missing {', '.join(missing)}")
-    kt = np.asarray(obj["kintree_table"])
-    if kt.ndim != 2 or kt.shape[0] != 2:
-        raise ModelFormatError(f"kintree_table: expected shape (2, 16), got {kt.shape}")
+    kt = _array(obj, "kintree_table")
+    if kt.ndim != 2 or kt.shape[0] != 2 or kt.dtype.kind not in "iu":
+        raise ModelFormatError(f"kintree_table: expected integers of shape (2, 16), got "
+                               f"{kt.dtype} {kt.shape}")
     ids = kt[1].astype(np.int64)
     if not np.array_equal(ids, np.arange(kt.shape[1])):
         raise ModelFormatError("kintree_table: joint ids must be 0..15 in order")
     parents = kt[0].astype(np.int64)
     parents[(kt[0] == _ROOT) | (parents < 0)] = -1
-    fields = dict(
-        v_template=obj["v_template"],
-        shapedirs=obj["shapedirs"],
-        posedirs=obj["posedirs"],
-        J_regressor=obj["J_regressor"],
-        weights=obj["weights"],
-        parents=parents,
-        faces=obj["f"],
-    )
+    fields = {field: _array(obj, key) for key, field in _FIELDS.items()}
+    fields["parents"] = parents
     meta = {}
     if "hands_components" in obj and "hands_mean" in obj:
-        fields["hands_components"] = obj["hands_components"]
-        fields["hands_mean"] = obj["hands_mean"]
+        fields["hands_components"] = _array(obj, "hands_components")
+        fields["hands_mean"] = _array(obj, "hands_mean")
     else:
         meta["no_pca"] = True
-    if "side" in obj:
-        fields["side"] = str(obj["side"])
+    for key in ("side", "name"):
+        if key in obj:
+            if not isinstance(obj[key], str) or len(obj[key]) > 1000:
+                raise ModelFormatError(f"{key}: expected a short string, got "
+                                       f"{type(obj[key]).__name__}")
+            fields[key] = obj[key]
     if "tip_vertex_ids" in obj:
-        fields["tip_vertex_ids"] = obj["tip_vertex_ids"]
-    if "name" in obj:
-        fields["name"] = str(obj["name"])
+        fields["tip_vertex_ids"] = _array(obj, "tip_vertex_ids")
     return fields, meta
+
+
+def _array(obj: dict, key: str) -> np.ndarray:
+    """``obj[key]``, which must be an array (official files hold arrays, chumpy or sparse)."""
+    a = obj[key]
+    if not isinstance(a, np.ndarray):
+        raise ModelFormatError(f"{key}: expected an array, got {type(a).__name__}")
+    return a
 
 
 class _CompatPickler(pickle._Pickler):

@@ -15,6 +15,7 @@ FORMAT = "mano_hands.model"
 VERSION = 1
 _ARRAYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "parents", "faces",
            "hands_components", "hands_mean")
+_MAX_META = 1 << 16
 
 
 def read(data: bytes, source: str) -> tuple[dict, dict]:
@@ -25,12 +26,19 @@ def read(data: bytes, source: str) -> tuple[dict, dict]:
         raise ModelFormatError(f"{source}: not a MANO Hands model, missing {', '.join(missing)}")
     meta = {}
     if "meta" in arrays:
+        text = arrays["meta"]
+        if text.ndim != 0 or text.dtype.kind != "U" or text.dtype.itemsize > 4 * _MAX_META:
+            raise ModelFormatError(f"{source}: metadata must be one string of at most "
+                                   f"{_MAX_META} characters")
         try:
-            meta = json.loads(str(arrays["meta"][()]))
-        except (ValueError, TypeError) as e:
-            raise ModelFormatError(f"{source}: metadata is not valid JSON ({e})") from None
+            meta = json.loads(str(text[()]))
+        except (ValueError, RecursionError) as e:
+            raise ModelFormatError(f"{source}: metadata is not valid JSON ({e})") from e
         if not isinstance(meta, dict):
             raise ModelFormatError(f"{source}: metadata must be a JSON object")
+        for key in ("side", "name"):
+            if key in meta and not isinstance(meta[key], str):
+                raise ModelFormatError(f"{source}: metadata {key!r} must be a string")
     fields = {k: arrays[k] for k in _ARRAYS}
     if "tip_vertex_ids" in arrays:
         fields["tip_vertex_ids"] = arrays["tip_vertex_ids"]

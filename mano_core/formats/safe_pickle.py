@@ -1,136 +1,31 @@
 """An allow-list unpickler for MANO's Python 2 pickles; no code from the file ever runs.
 
-Every global a pickle names goes through :meth:`SafeUnpickler.find_class`. Only the classes that
-MANO files use are mapped, each to a harmless stand-in defined here (numpy arrays, dtypes and
-scalars, chumpy ``Ch``/``Select``, scipy sparse matrices, ``copy_reg._reconstructor``, ``set``);
-anything else raises :class:`ModelFormatError`. Stand-ins only record their arguments; arrays are
-built afterwards by :func:`resolve` from raw bytes with ``np.frombuffer``. Object arrays are refused.
+``safe_load`` first checks the opcode stream (:mod:`.pickle_scan`), then unpickles with
+:class:`SafeUnpickler`, whose ``find_class`` maps only the names MANO files use to the inert
+stand-ins of :mod:`.stand_ins` (numpy arrays, dtypes and scalars, chumpy ``Ch``/``Select``,
+scipy sparse matrices, ``copy_reg._reconstructor``, ``set``); anything else raises
+:class:`ModelFormatError`. Stand-ins only record their arguments, and ``BUILD`` can set nothing
+but the state of a record made from this file. The records become numpy arrays afterwards
+(:func:`resolve`), each object once however often it is referenced, every array charged to one
+byte budget before it is made (dense sizes of sparse matrices included); only real numeric
+dtypes are accepted.
 """
 
 from __future__ import annotations
 
 import io
+import math
 import pickle
 
 import numpy as np
 
 from ..errors import ModelFormatError
+from .arrays import MAX_ARRAY_BYTES, ByteBudget, clip, size_text
+from .pickle_scan import MAX_NESTING, scan_pickle
+from .stand_ins import (ALLOWED, ATOMS, DTYPE_CODE, ArrayRecord, ChumpyRecord, DtypeRecord,
+                        Record, ScalarRecord, SparseRecord, brief)
 
-_MAX_BYTES = 1 << 31  # refuse absurd array sizes before allocating
-
-
-class _Stub:
-    """Base of the stand-ins: only ``__setstate__`` with plain data is accepted."""
-
-    state = None
-
-    def __setstate__(self, state):
-        self.state = state
-
-
-class _ArrayStub(_Stub):
-    """A numpy array being rebuilt: ``_reconstruct(ndarray, shape, typecode)`` then BUILD."""
-
-
-class _DtypeStub(_Stub):
-    def __init__(self, code, align=False, copy=False):
-        if not isinstance(code, str):
-            raise ModelFormatError(f"refusing dtype {code!r}")
-        try:
-            dt = np.dtype(code)
-        except TypeError:
-            raise ModelFormatError(f"unknown dtype {code!r}") from None
-        if dt.kind not in "biufc":
-            raise ModelFormatError(f"refusing dtype {code!r}: only numeric arrays are allowed")
-        self.dtype = dt
-
-    def to_dtype(self) -> np.dtype:
-        dt = self.dtype
-        # state: (version, byteorder, subarray, names, fields, elsize, alignment, flags)
-        if isinstance(self.state, tuple) and len(self.state) >= 2 and self.state[1] in "<>|=":
-            if self.state[1] in "<>":
-                dt = dt.newbyteorder(self.state[1])
-        return dt
-
-
-class _ChumpyStub(_Stub):
-    """A chumpy node (``Ch``, ``Select``); its value is read from its state dict."""
-
-
-class _SparseStub(_Stub):
-    """A scipy sparse matrix (csc or csr); ``fmt`` says which."""
-
-    fmt = "csc"
-
-
-class _CsrStub(_SparseStub):
-    fmt = "csr"
-
-
-def _reconstruct(cls, shape, typecode):
-    if cls is not np.ndarray:
-        raise ModelFormatError(f"refusing array subclass {cls!r}")
-    return _ArrayStub()
-
-
-def _reconstructor(cls, base, state=None):
-    """``copy_reg._reconstructor`` restricted to the stand-in classes."""
-    if not (isinstance(cls, type) and issubclass(cls, _Stub)) or base is not object:
-        raise ModelFormatError(f"refusing to reconstruct {cls!r}")
-    if state is not None:
-        raise ModelFormatError("refusing a reconstructor with base state")
-    return cls.__new__(cls)
-
-
-def _scalar(dtype, data=None):
-    if not isinstance(dtype, _DtypeStub) or not isinstance(data, (bytes, str)):
-        raise ModelFormatError("refusing a numpy scalar that is not plain numeric data")
-    raw = data.encode("latin1") if isinstance(data, str) else data
-    dt = dtype.to_dtype()
-    if len(raw) != dt.itemsize:
-        raise ModelFormatError("numpy scalar has the wrong number of bytes")
-    return np.frombuffer(raw, dt)[0]
-
-
-def _frombuffer(buf, dtype, shape, order):
-    stub = _ArrayStub()
-    stub.state = (1, tuple(shape), dtype, order == "F", bytes(buf))
-    return stub
-
-
-def _encode(text, encoding="latin1"):
-    """``_codecs.encode``, used by Python 3 protocol-2 pickles for bytes."""
-    if not isinstance(text, str) or encoding not in ("latin1", "latin-1"):
-        raise ModelFormatError("refusing _codecs.encode with unexpected arguments")
-    return text.encode("latin1")
-
-
-_ALLOWED = {}
-for _mod in ("numpy.core.multiarray", "numpy._core.multiarray"):
-    _ALLOWED[(_mod, "_reconstruct")] = _reconstruct
-    _ALLOWED[(_mod, "scalar")] = _scalar
-for _mod in ("numpy.core.numeric", "numpy._core.numeric"):
-    _ALLOWED[(_mod, "_frombuffer")] = _frombuffer
-_ALLOWED.update({
-    ("numpy", "ndarray"): np.ndarray,
-    ("numpy", "dtype"): _DtypeStub,
-    ("copy_reg", "_reconstructor"): _reconstructor,
-    ("copyreg", "_reconstructor"): _reconstructor,
-    ("__builtin__", "object"): object,
-    ("builtins", "object"): object,
-    ("__builtin__", "set"): set,
-    ("builtins", "set"): set,
-    ("__builtin__", "frozenset"): frozenset,
-    ("builtins", "frozenset"): frozenset,
-    ("_codecs", "encode"): _encode,
-    ("chumpy.ch", "Ch"): _ChumpyStub,
-    ("chumpy.reordering", "Select"): _ChumpyStub,
-    ("chumpy.reordering", "transpose"): _ChumpyStub,
-    ("scipy.sparse.csc", "csc_matrix"): _SparseStub,
-    ("scipy.sparse._csc", "csc_matrix"): _SparseStub,
-    ("scipy.sparse.csr", "csr_matrix"): _CsrStub,
-    ("scipy.sparse._csr", "csr_matrix"): _CsrStub,
-})
+__all__ = ["SafeUnpickler", "safe_load", "resolve"]
 
 
 class SafeUnpickler(pickle.Unpickler):
@@ -138,115 +33,195 @@ class SafeUnpickler(pickle.Unpickler):
 
     def find_class(self, module, name):
         try:
-            return _ALLOWED[(module, name)]
-        except KeyError:
+            return ALLOWED[(module, name)]
+        except (KeyError, TypeError):
             raise ModelFormatError(
-                f"refusing to load {module}.{name}: not a class a MANO model file uses"
-            ) from None
+                f"refusing to load {clip(module, 80)}.{clip(name, 80)}: "
+                "not a class a MANO model file uses") from None
 
     def persistent_load(self, pid):
         raise ModelFormatError("refusing persistent references in a model file")
 
 
-def safe_load(data: bytes):
-    """Unpickle ``data`` with the allow-list and return plain Python/numpy objects."""
+def safe_load(data: bytes, *, budget: int | ByteBudget = MAX_ARRAY_BYTES):
+    """Unpickle ``data`` with the allow-list and return plain Python/numpy objects.
+
+    Arrays are read-only views of the file's bytes. Raises :class:`ModelFormatError` for
+    anything that is not such a pickle, whatever goes wrong.
+    """
+    scan_pickle(data)
     try:
         obj = SafeUnpickler(io.BytesIO(data), encoding="latin1").load()
     except ModelFormatError:
         raise
-    except RecursionError:
-        raise ModelFormatError("pickle nests too deeply") from None
-    except Exception as e:  # any other failure: truncated, garbage, wrong opcodes
-        raise ModelFormatError(f"not a readable pickle ({type(e).__name__}: {e})") from None
-    return resolve(obj)
+    except Exception as e:  # the C unpickler on untrusted bytes; the scan leaves little to find
+        raise ModelFormatError(f"not a readable pickle ({type(e).__name__}: {clip(e)})") from e
+    return resolve(obj, budget)
 
 
-def resolve(obj, _depth: int = 0):
-    """Turn stand-ins into numpy arrays, recursively through dicts, lists and tuples."""
-    if _depth > 50:
-        raise ModelFormatError("pickle nests too deeply")
-    d = _depth + 1
-    if isinstance(obj, _ArrayStub):
-        return _array_from_state(obj.state)
-    if isinstance(obj, _SparseStub):
-        return _dense_from_sparse(obj, d)
-    if isinstance(obj, _ChumpyStub):
-        return _chumpy_value(obj, d)
-    if isinstance(obj, _Stub):
-        raise ModelFormatError(f"unexpected {type(obj).__name__} in the model file")
-    if isinstance(obj, dict):
-        return {resolve(k, d): resolve(v, d) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return type(obj)(resolve(v, d) for v in obj)
-    return obj
+def resolve(obj, budget: int | ByteBudget = MAX_ARRAY_BYTES):
+    """Turn the records of an unpickled object into numpy arrays, recursively through dicts,
+    lists, tuples and sets; each object once. Raises :class:`ModelFormatError`."""
+    budget = budget if isinstance(budget, ByteBudget) else ByteBudget(budget)
+    try:
+        return _Resolver(budget)(obj, 0)
+    except ModelFormatError:
+        raise
+    except (ValueError, TypeError, OverflowError, MemoryError, RecursionError) as e:
+        raise ModelFormatError(f"malformed model data ({type(e).__name__}: {clip(e)})") from e
 
 
-def _array_from_state(state) -> np.ndarray:
-    if not isinstance(state, tuple):
-        raise ModelFormatError("malformed numpy array in the model file")
-    if len(state) == 5:
-        state = state[1:]  # drop the version number
-    if len(state) != 4:
-        raise ModelFormatError("malformed numpy array in the model file")
-    shape, dtype, fortran, raw = state
-    if not isinstance(dtype, _DtypeStub):
-        raise ModelFormatError("malformed numpy array dtype in the model file")
-    if not (isinstance(shape, tuple) and all(isinstance(n, int) and n >= 0 for n in shape)):
-        raise ModelFormatError(f"malformed numpy array shape {shape!r}")
-    if isinstance(raw, str):
-        raw = raw.encode("latin1")  # Python 2 str read with encoding='latin1'
-    if not isinstance(raw, (bytes, bytearray)):
-        raise ModelFormatError("refusing a numpy array that is not plain numeric data")
-    dt = dtype.to_dtype()
-    n = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
-    if n > _MAX_BYTES or len(raw) != n:
-        raise ModelFormatError(
-            f"numpy array of shape {shape} needs {n} bytes, the file holds {len(raw)}"
-        )
-    return np.frombuffer(bytes(raw), dt).reshape(shape, order="F" if fortran else "C").copy()
+class _Resolver:
+    def __init__(self, budget: ByteBudget):
+        self.budget = budget
+        self.done: dict[int, object] = {}
+        self.active: set[int] = set()
+
+    def __call__(self, obj, depth: int):
+        if isinstance(obj, ATOMS):
+            return obj
+        key = id(obj)
+        if key in self.done:
+            return self.done[key]
+        if key in self.active:
+            raise ModelFormatError("the pickle refers to an object inside itself")
+        if depth > MAX_NESTING:
+            raise ModelFormatError(f"objects nested more than {MAX_NESTING} deep")
+        self.active.add(key)
+        try:
+            value = self._convert(obj, depth + 1)
+        finally:
+            self.active.discard(key)
+        self.done[key] = value
+        return value
+
+    def _convert(self, obj, d: int):
+        if isinstance(obj, ArrayRecord):
+            return self._array(obj, d)
+        if isinstance(obj, ScalarRecord):
+            return self._scalar(obj, d)
+        if isinstance(obj, SparseRecord):
+            return self._sparse(obj, d)
+        if isinstance(obj, ChumpyRecord):
+            return self._chumpy(obj, d)
+        if isinstance(obj, dict):
+            return {self(k, d): self(v, d) for k, v in obj.items()}
+        if isinstance(obj, (list, tuple, set, frozenset)):
+            return type(obj)(self(v, d) for v in obj)
+        if isinstance(obj, bytearray):
+            return bytes(obj)
+        raise ModelFormatError(f"unexpected {brief(obj)} in the model file")
+
+    # -- arrays
+    def _dtype(self, rec, d: int) -> np.dtype:
+        if not isinstance(rec, DtypeRecord) or not isinstance(getattr(rec, "args", None), tuple):
+            raise ModelFormatError(f"malformed numpy dtype ({brief(rec)})")
+        code = rec.args[0] if rec.args else None
+        if not (isinstance(code, str) and DTYPE_CODE.fullmatch(code)):
+            what = "complex numbers" if isinstance(code, str) and code[:1] == "c" else \
+                f"dtype {clip(code, 20) if isinstance(code, str) else brief(code)}"
+            raise ModelFormatError(f"refusing {what}: only real numeric arrays are allowed")
+        dt = np.dtype(code)
+        state = getattr(rec, "state", None)  # (version, byteorder, subarray, names, fields, ...)
+        if state is not None:
+            if not (isinstance(state, tuple) and len(state) in (8, 9) and isinstance(state[1], str)
+                    and state[1] in ("<", ">", "|", "=") and state[2:5] == (None, None, None)):
+                raise ModelFormatError("malformed numpy dtype state")
+            if state[1] in "<>":
+                dt = dt.newbyteorder(state[1])
+        return dt
+
+    def _array(self, rec: ArrayRecord, d: int) -> np.ndarray:
+        st = getattr(rec, "state", None)
+        if isinstance(st, tuple) and len(st) == 5 and type(st[0]) is int and st[0] in (0, 1):
+            st = st[1:]  # drop the version number
+        if not (isinstance(st, tuple) and len(st) == 4):
+            raise ModelFormatError("malformed numpy array in the model file")
+        shape, dtype, fortran, raw = st
+        shape = _shape(shape, "numpy array shape")
+        dt = self._dtype(dtype, d)
+        if not isinstance(fortran, (bool, int)) or fortran not in (0, 1):
+            raise ModelFormatError("malformed numpy array order")
+        if isinstance(raw, str):
+            raw = raw.encode("latin1")  # a Python 2 str, read with encoding='latin1'
+        if not isinstance(raw, (bytes, bytearray)):
+            raise ModelFormatError(f"refusing a numpy array made of {brief(raw)}")
+        n = math.prod(shape) * dt.itemsize
+        if len(raw) != n:
+            raise ModelFormatError(f"numpy array of shape {shape} needs {size_text(n)}, the "
+                                   f"file holds {size_text(len(raw))}")
+        self.budget.charge(n, f"an array of shape {shape}")
+        return np.frombuffer(raw, dt).reshape(shape, order="F" if fortran else "C")
+
+    def _scalar(self, rec: ScalarRecord, d: int):
+        dtype, raw = rec.state
+        dt = self._dtype(dtype, d)
+        if isinstance(raw, str):
+            raw = raw.encode("latin1")
+        if not isinstance(raw, (bytes, bytearray)) or len(raw) != dt.itemsize:
+            raise ModelFormatError("refusing a numpy scalar that is not plain numeric data")
+        return np.frombuffer(raw, dt)[0]
+
+    def _value(self, state: dict, key: str, d: int, what: str, kinds: str = "biuf") -> np.ndarray:
+        """``state[key]`` resolved: a numeric array (of ``kinds``)."""
+        if key not in state:
+            raise ModelFormatError(f"{what} without {key!r}")
+        a = self(state[key], d)
+        if not isinstance(a, np.ndarray) or a.dtype.kind not in kinds:
+            raise ModelFormatError(f"{what}: {key!r} is {brief(a)}, not a numeric array")
+        return a
+
+    def _chumpy(self, rec: ChumpyRecord, d: int) -> np.ndarray:
+        st = _state_dict(rec, "chumpy object")
+        if "x" in st:
+            return self._value(st, "x", d, "chumpy Ch")
+        if "a" in st and "idxs" in st:  # chumpy.reordering.Select: a.ravel()[idxs]
+            a = self._value(st, "a", d, "chumpy Select")
+            idxs = self._value(st, "idxs", d, "chumpy Select", "iu").ravel()
+            if idxs.size and (idxs.min() < -a.size or idxs.max() >= a.size):
+                raise ModelFormatError("chumpy Select indexes out of range")
+            self.budget.charge(idxs.size * a.itemsize + (0 if a.flags.c_contiguous else a.nbytes),
+                               "a chumpy Select")
+            out = a.ravel()[idxs]
+            shape = st.get("preferred_shape")
+            return out if shape is None else out.reshape(_shape(self(shape, d), "preferred_shape"))
+        raise ModelFormatError("chumpy object without a value ('x') in the model file")
+
+    def _sparse(self, rec: SparseRecord, d: int) -> np.ndarray:
+        st = _state_dict(rec, "sparse matrix")
+        data = self._value(st, "data", d, "sparse matrix")
+        indices = self._value(st, "indices", d, "sparse matrix", "iu")
+        indptr = self._value(st, "indptr", d, "sparse matrix", "iu")
+        self.budget.charge(8 * (data.size + indices.size + indptr.size), "a sparse matrix")
+        data, indices, indptr = (data.astype(np.float64, copy=False), indices.astype(np.int64),
+                                 indptr.astype(np.int64))
+        shape = _shape(self(st.get("_shape", st.get("shape")), d), "sparse matrix shape")
+        if len(shape) != 2:
+            raise ModelFormatError("sparse matrix is not 2-D")
+        self.budget.charge(math.prod(shape) * 8, f"the dense {shape} form of a sparse matrix")
+        major, minor = (shape[1], shape[0]) if rec.fmt == "csc" else shape
+        if (indptr.shape != (major + 1,) or indptr[0] != 0 or np.any(np.diff(indptr) < 0)
+                or indptr[-1] != data.size or indices.shape != data.shape or data.ndim != 1
+                or (indices.size and (indices.min() < 0 or indices.max() >= minor))):
+            raise ModelFormatError("inconsistent sparse matrix in the model file")
+        dense = np.zeros(shape)
+        majors = np.repeat(np.arange(major), np.diff(indptr))
+        np.add.at(dense, (indices, majors) if rec.fmt == "csc" else (majors, indices), data)
+        return dense
 
 
-def _state_dict(stub: _Stub, what: str) -> dict:
-    st = stub.state
-    if isinstance(st, tuple) and len(st) == 2 and isinstance(st[1], dict):
+def _state_dict(rec: Record, what: str) -> dict:
+    st = getattr(rec, "state", None)
+    if isinstance(st, tuple) and len(st) == 2 and isinstance(st[1], dict) and \
+            isinstance(st[0], (dict, type(None))):
         st = {**(st[0] or {}), **st[1]}  # (dict state, slot state)
     if not isinstance(st, dict):
         raise ModelFormatError(f"malformed {what} in the model file")
     return st
 
 
-def _chumpy_value(stub: _ChumpyStub, depth: int) -> np.ndarray:
-    st = _state_dict(stub, "chumpy object")
-    if "x" in st:
-        return np.asarray(resolve(st["x"], depth))
-    if "a" in st and "idxs" in st:  # chumpy.reordering.Select: a.ravel()[idxs]
-        a = np.asarray(resolve(st["a"], depth))
-        idxs = np.asarray(resolve(st["idxs"], depth)).astype(np.int64).ravel()
-        if idxs.size and (idxs.min() < -a.size or idxs.max() >= a.size):
-            raise ModelFormatError("chumpy Select indexes out of range")
-        out = a.ravel()[idxs]
-        shape = st.get("preferred_shape")
-        return out.reshape(tuple(shape)) if shape is not None else out
-    raise ModelFormatError("chumpy object without a value ('x') in the model file")
-
-
-def _dense_from_sparse(stub: _SparseStub, depth: int) -> np.ndarray:
-    st = _state_dict(stub, "sparse matrix")
-    try:
-        data = np.asarray(resolve(st["data"], depth), dtype=np.float64)
-        indices = np.asarray(resolve(st["indices"], depth)).astype(np.int64)
-        indptr = np.asarray(resolve(st["indptr"], depth)).astype(np.int64)
-        shape = tuple(int(n) for n in st.get("_shape", st.get("shape")))
-    except (KeyError, TypeError, ValueError) as e:
-        raise ModelFormatError(f"malformed sparse matrix in the model file ({e})") from None
-    if len(shape) != 2:
-        raise ModelFormatError("sparse matrix is not 2-D")
-    major, minor = (shape[1], shape[0]) if stub.fmt == "csc" else shape
-    if (indptr.shape != (major + 1,) or indptr[0] != 0 or np.any(np.diff(indptr) < 0)
-            or indptr[-1] != data.size or indices.size != data.size
-            or (indices.size and (indices.min() < 0 or indices.max() >= minor))):
-        raise ModelFormatError("inconsistent sparse matrix in the model file")
-    dense = np.zeros((major, minor))
-    rows = np.repeat(np.arange(major), np.diff(indptr))
-    np.add.at(dense, (rows, indices), data)
-    return dense.T.copy() if stub.fmt == "csc" else dense
+def _shape(shape, what: str) -> tuple[int, ...]:
+    if not (isinstance(shape, (tuple, list)) and len(shape) <= MAX_NESTING
+            and all(type(n) is int and 0 <= n < 1 << 48 for n in shape)):
+        raise ModelFormatError(f"malformed {what} ({brief(shape)})")
+    return tuple(shape)
