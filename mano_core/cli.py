@@ -15,9 +15,11 @@ from .default import default_model
 from .errors import ModelFormatError
 from .fileio import atomic_write
 from .formats import load, save
+from .formats.arrays import npz_members, read_file_bytes, read_npz
 from .mirror import mirror
 from .model import HandModel
 from .naming import NUM_POSE
+from .params import PARAM_KEYS, read_params_file
 from .validate import float_array
 
 
@@ -91,15 +93,40 @@ def _floats(text: str | None, n: int | None, what: str) -> np.ndarray | None:
         raise UsageError(str(e)) from None
 
 
+_LEGACY_KEYS = ("betas", "hand_pose", "pca", "global_orient", "transl")
+
+
+def _params_file(path: str, side: str) -> dict[str, np.ndarray]:
+    """The arrays of a ``pose --params`` file, one frame, checked before any work.
+
+    Canonical parameter files (:func:`read_params_file`: one hand, or ``right_``/``left_``
+    keys, the model's side chosen) and files with ``pca`` or without ``global_orient`` /
+    ``transl`` (read by the same bounded reader) are both accepted.
+    """
+    data = read_file_bytes(path, what="parameter file")
+    names = set(npz_members(data, source=path))
+    canonical = {pre + k for pre in ("", "right_", "left_") for k in PARAM_KEYS + ("side",)}
+    unknown = names - canonical - {"pca"}
+    if unknown:
+        raise UsageError(f"{path}: unknown arrays {sorted(unknown)}")
+    prefixed = any(n.startswith(("right_", "left_")) for n in names)
+    if "pca" in names or not (prefixed or set(PARAM_KEYS) <= names):
+        arrays = read_npz(data, _LEGACY_KEYS, source=path)
+    else:
+        hands = read_params_file(path)
+        hand = hands.get(side, next(iter(hands.values())) if len(hands) == 1 else None)
+        if hand is None:
+            raise ModelFormatError(f"{path}: holds no {side} hand (has {', '.join(hands)})")
+        arrays = hand.arrays()
+    frames = {int(v.shape[0]) for v in arrays.values() if v.ndim == 2} - {1}
+    if frames:
+        raise UsageError(f"pose writes one mesh; {path} holds {max(frames)} frames")
+    return arrays
+
+
 def cmd_pose(a) -> int:
     m = _model(a.model, a.side)
-    params = {}
-    if a.params:
-        with np.load(a.params, allow_pickle=False) as z:
-            params = {k: z[k] for k in z.files}
-        unknown = set(params) - {"betas", "hand_pose", "global_orient", "transl", "pca"}
-        if unknown:
-            raise UsageError(f"{a.params}: unknown arrays {sorted(unknown)}")
+    params = _params_file(a.params, m.side) if a.params else {}
     betas = _floats(a.betas, m.num_betas, "--betas")
     pose = _floats(a.pose, NUM_POSE, "--pose")
     pca = _floats(a.pca, None, "--pca")
@@ -118,12 +145,9 @@ def cmd_pose(a) -> int:
         pose = m.pose_from_pca(pca)
     if pose is None:
         pose = np.zeros(NUM_POSE)
-    out = m.forward(betas, pose, orient, transl)
-    verts = out.vertices
+    verts = m.forward(betas, pose, orient, transl).vertices
     if verts.ndim == 3:
-        if verts.shape[0] != 1:
-            raise UsageError(f"pose writes one mesh; the parameters hold {verts.shape[0]} frames")
-        verts = verts[0]
+        verts = verts[0]  # one frame: _params_file refused more
     data = write_mesh(verts, m.faces, Path(a.out).suffix.lower())
     atomic_write(a.out, data)
     print(f"wrote {a.out}: {len(verts)} vertices, {len(m.faces)} faces")
@@ -201,15 +225,22 @@ def main(argv: list[str] | None = None) -> int:
             return a.func(a)
     except UsageError as e:
         parser.print_usage(sys.stderr)
-        print(f"mano-hands: error: {e}", file=sys.stderr)
+        print(f"mano-hands: error: {one_line(e)}", file=sys.stderr)
         return 2
     except (ModelFormatError, FileNotFoundError, ValueError, OSError) as e:
-        print(f"mano-hands: error: {e}", file=sys.stderr)
+        print(f"mano-hands: error: {one_line(e)}", file=sys.stderr)
         return 1
 
 
+def one_line(message) -> str:
+    """``str(message)`` as one printable line of at most 1000 characters (messages may quote
+    a file's contents)."""
+    s = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(message))
+    return s if len(s) <= 1000 else s[:1000] + "..."
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"mano-hands: warning: {message}", file=sys.stderr)
+    print(f"mano-hands: warning: {one_line(message)}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,11 @@ Arguments
 --hands SIDE     right | left | both (default both).
 --betas B*10     ten shape coefficients in [-10, 10] (default zeros, or the poses file's
                  betas; giving both is an error).
---poses FILE     .npz of right-hand MANO parameters: betas (10,), hand_pose (T, 45),
-                 global_orient (T, 3), transl (T, 3); they become frames 1..T, and the left
-                 hand performs the mirror image of the same motion.
+--poses FILE     .npz of one hand's MANO parameters (mano_core.read_params_file): betas
+                 (10,), hand_pose (T, 45), global_orient (T, 3), transl (T, 3), side (default
+                 right); they become frames 1..T, and the other hand performs the mirror
+                 image of the same motion.
+--max-frames N   refuse --poses files of more than N frames (default 10000, ~80 s of export).
 --formats LIST   comma-separated glb, fbx, blend (default glb,fbx).
 --out DIR        output folder (default out), created if missing.
 
@@ -43,7 +45,7 @@ IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` do
 MIN_BLENDER = (4, 2, 0)
 FORMATS = ("glb", "fbx", "blend")
 NUM_BETAS = 10
-MAX_FRAMES = 100_000
+MAX_FRAMES = 10_000  # exporting takes ~8 ms per frame: ~80 s (100,000 frames took 13 minutes)
 MAX_BETA = 10.0
 
 log = logging.getLogger("make_hands")
@@ -102,9 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--betas", nargs="+", default=None, metavar="B",
                    help=f"{NUM_BETAS} shape coefficients")
     p.add_argument("--poses", default=None, metavar="FILE.npz",
-                   help="right-hand MANO parameters: betas, hand_pose, global_orient, transl")
+                   help="one hand's MANO parameters: betas, hand_pose, global_orient, transl")
     p.add_argument("--formats", default="glb,fbx", help="comma-separated: glb, fbx, blend")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder")
+    p.add_argument("--max-frames", type=int, default=MAX_FRAMES, metavar="N",
+                   help=f"refuse poses files of more than N frames (default {MAX_FRAMES})")
     return p
 
 
@@ -135,38 +139,30 @@ def _parse_betas(values: list[str]):
     return _finite_array("--betas", b, (NUM_BETAS,))
 
 
-def load_poses(path: str) -> tuple["np.ndarray", Motion]:
-    """Read and check a poses file: betas (10,) and a :class:`Motion` of T >= 1 frames."""
-    import zipfile
-
+def load_poses(path: str, max_frames: int = MAX_FRAMES) -> tuple["np.ndarray", Motion]:
+    """Read and check a poses file with the bounded reader of mano_core: betas (10,) and the
+    right hand's :class:`Motion` of 1..max_frames frames (a left hand's file is mirrored)."""
     import numpy as np
 
-    p = Path(path)
-    if not p.is_file():
+    import mano_core as mc
+    from mano_core.params import MAX_FRAMES as FILE_MAX_FRAMES
+
+    if not Path(path).is_file():
         raise InputError(f"--poses: no such file: {path}")
-    if not zipfile.is_zipfile(p):
-        raise InputError(f"--poses: {path}: not a readable .npz file (not a zip archive)")
-    try:
-        with np.load(p, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except ValueError as e:  # object arrays need pickle: refused
-        raise InputError(f"--poses: {path}: unsupported content ({e})") from None
-    except (OSError, zipfile.BadZipFile, EOFError) as e:
-        raise InputError(f"--poses: {path}: not a readable .npz file ({e})") from None
-    missing = [k for k in ("betas", "hand_pose", "global_orient", "transl") if k not in arrays]
-    if missing:
-        raise InputError(f"--poses: {path}: missing arrays {missing} (has {sorted(arrays)})")
-    extra = sorted(set(arrays) - {"betas", "hand_pose", "global_orient", "transl"})
-    if extra:
-        log.info("--poses: ignoring arrays %s", extra)
-    betas = _finite_array("--poses betas", arrays["betas"].reshape(-1), (NUM_BETAS,))
-    hand_pose = _finite_array("--poses hand_pose", arrays["hand_pose"], (None, 45))
-    t = hand_pose.shape[0]
-    if not 1 <= t <= MAX_FRAMES:
-        raise InputError(f"--poses hand_pose: needs 1..{MAX_FRAMES} frames, got {t}")
-    orient = _finite_array("--poses global_orient", arrays["global_orient"], (t, 3))
-    transl = _finite_array("--poses transl", arrays["transl"], (t, 3))
-    return betas, Motion(hand_pose, orient, transl)
+    try:  # the byte budget bounds the file; the frame limit is checked below with its name
+        hands = mc.read_params_file(path, max_frames=max(max_frames, FILE_MAX_FRAMES))
+    except ValueError as e:  # ModelFormatError naming the file and the problem
+        raise InputError(f"--poses: {e}") from None
+    if len(hands) != 1:
+        raise InputError(f"--poses: {path} holds two hands; give one (the other hand performs "
+                         "the mirror image of its motion)")
+    h = hands["right"] if "right" in hands else hands["left"].mirrored()
+    if h.num_frames > max_frames:
+        raise InputError(f"--poses: {path} holds {h.num_frames} frames, more than the limit of "
+                         f"{max_frames} (raise it with --max-frames)")
+    if h.betas.shape != (NUM_BETAS,):
+        raise InputError(f"--poses betas: expected shape ({NUM_BETAS},), got {h.betas.shape}")
+    return np.array(h.betas), Motion(h.hand_pose, h.global_orient, h.transl)
 
 
 def validate(args: argparse.Namespace) -> Plan:
@@ -174,19 +170,22 @@ def validate(args: argparse.Namespace) -> Plan:
     import numpy as np
 
     import mano_core as mc
+    from mano_core.fileio import check_output_dir
 
     formats = tuple(dict.fromkeys(f.strip().lower() for f in args.formats.split(",") if f.strip()))
     bad = [f for f in formats if f not in FORMATS]
     if not formats or bad:
         raise InputError(f"--formats: expected a comma-separated subset of {','.join(FORMATS)}, "
                          f"got {args.formats!r}")
+    if args.max_frames < 1:
+        raise InputError(f"--max-frames: must be at least 1, got {args.max_frames}")
     if args.model:
         if not Path(args.model).is_file():
             raise InputError(f"--model: no such file: {args.model}")
         try:
             model = mc.load(args.model)
-        except Exception as e:  # noqa: BLE001 - any failure to load is bad input
-            raise InputError(f"--model: {args.model}: {type(e).__name__}: {e}") from None
+        except (ValueError, OSError) as e:  # ModelFormatError names the file and the problem
+            raise InputError(f"--model: {e}") from None
     else:
         model = mc.default_model("right")
     if model.num_betas != NUM_BETAS:
@@ -194,7 +193,7 @@ def validate(args: argparse.Namespace) -> Plan:
     motion = None
     betas = None
     if args.poses:
-        betas, motion = load_poses(args.poses)
+        betas, motion = load_poses(args.poses, args.max_frames)
     if args.betas is not None:
         if motion is not None:
             raise InputError("--betas and --poses both give betas; use one of them")
@@ -204,9 +203,10 @@ def validate(args: argparse.Namespace) -> Plan:
     if np.abs(betas).max() > MAX_BETA:
         raise InputError(f"betas: each must lie in [-{MAX_BETA:g}, {MAX_BETA:g}] (Blender's "
                          f"shape-key slider limit), got {np.abs(betas).max():g}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a folder")
+    try:
+        out = check_output_dir(args.out)
+    except OSError as e:  # a file on the way, or not writable
+        raise InputError(f"--out: {e}") from None
     sides = ("right", "left") if args.hands == "both" else (args.hands,)
     dense = bool(np.max(np.count_nonzero(model.weights, axis=1)) > 4)
     return Plan(str(Path(args.model).resolve()) if args.model else "", sides, betas, motion,
@@ -336,8 +336,8 @@ def main(argv: list[str] | None = None) -> int:
             _check_blender()
         args = build_parser().parse_args(_script_argv(sys.argv if argv is None else argv))
         plan = validate(args)
-    except InputError as e:
-        log.error("error: %s", e)
+    except (InputError, ValueError, OSError) as e:
+        log.error("error: %s", " ".join(str(e).split()))
         return 2
     log.info("model %s, hands %s, betas %s, %s, formats %s -> %s",
              plan.model_path or "bundled", "+".join(plan.sides),
