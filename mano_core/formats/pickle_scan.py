@@ -27,7 +27,7 @@ import pickletools
 from ..errors import ModelFormatError
 from .arrays import clip
 
-__all__ = ["MAX_OPCODES", "MAX_NESTING", "MAX_PROTOCOL", "scan_pickle"]
+__all__ = ["MAX_OPCODES", "MAX_NESTING", "MAX_PROTOCOL", "genops", "scan_pickle"]
 
 MAX_OPCODES = 200_000
 MAX_NESTING = 32
@@ -73,7 +73,7 @@ class _Scan:
         self.puts = 0
 
     def run(self, data: bytes) -> None:
-        for count, (op, arg, pos) in enumerate(_genops(data), 1):
+        for count, (op, arg, pos) in enumerate(genops(data), 1):
             if count > MAX_OPCODES:
                 raise ModelFormatError(f"more than {MAX_OPCODES} pickle opcodes: not a model file")
             if op.name not in _ALLOWED:
@@ -156,7 +156,7 @@ class _Scan:
         return items
 
 
-def _genops(data: bytes):
+def genops(data: bytes):
     """``pickletools.genops``, but ``STRING`` arguments are bytes (pickletools decodes them as
     ASCII, which fails on the binary data of Python 2 files)."""
     f = io.BytesIO(data)

@@ -525,3 +525,51 @@ NPZS = {f.__name__: f for f in (
     npz_header_1_tib, npz_bomb_needed, npz_bomb_lying_size, npz_not_zip, npz_bzip2,
     npz_corrupt_deflate, npz_bad_header, npz_many_entries, npz_deep_json, npz_complex,
     npz_object, npz_member_without_suffix, npz_duplicate)}
+
+
+# ---------------------------------------------------------------- hostile parameter files
+def params_members(frames: int = 3) -> dict[str, bytes]:
+    rng = np.random.default_rng(5)
+    arrays = dict(betas=rng.normal(size=10), hand_pose=rng.normal(size=(frames, 45)),
+                  global_orient=rng.normal(size=(frames, 3)), transl=rng.normal(size=(frames, 3)))
+    return {f"{k}.npy": npy_bytes(v) for k, v in arrays.items()}
+
+
+def params_bomb_needed() -> bytes:
+    m = params_members()
+    del m["hand_pose.npy"]
+    return bomb_zip("hand_pose.npy", m)
+
+
+def params_bomb_lying_size() -> bytes:
+    m = params_members()
+    del m["hand_pose.npy"]
+    return bomb_zip("hand_pose.npy", m, declared=1000)
+
+
+def params_bomb_unneeded() -> bytes:  # valid parameters plus a bomb never needed: loads
+    return bomb_zip("junk.npy", params_members())
+
+
+def params_member_without_suffix() -> bytes:  # 'betas' instead of 'betas.npy'
+    m = params_members()
+    m["betas"] = m.pop("betas.npy")
+    return zip_of(m)
+
+
+def params_object() -> bytes:
+    m = params_members()
+    buf = io.BytesIO()
+    np.save(buf, np.array([None] * 3, dtype=object), allow_pickle=True)
+    m["transl.npy"] = buf.getvalue()
+    return zip_of(m)
+
+
+def params_truncated() -> bytes:
+    data = zip_of(params_members(), zipfile.ZIP_DEFLATED)
+    return data[: len(data) // 2]
+
+
+PARAMS = {f.__name__: f for f in (
+    params_bomb_needed, params_bomb_lying_size, params_member_without_suffix, params_object,
+    params_truncated, npz_not_zip, npz_many_entries)}

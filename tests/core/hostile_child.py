@@ -1,31 +1,143 @@
-"""Child process of the hostile tier: read one file under a memory limit and report as JSON.
+"""A fork server for the hostile tier: each file is read in a fresh forked process under a
+1 GiB address-space limit, so that a crash, hang or memory blow-up is seen and isolated.
 
-Usage: python hostile_child.py LOADER PATH  (LOADER: load | params | safe_load)
-Prints {"error": exception type or null, "message": ..., "peak_mb": ..., "seconds": ...}.
+The server imports mano_core once and reads JSON requests, one per line, on stdin:
+``{"loader": "load" | "params" | "safe_load", "path": ...}`` reads one file;
+``{"mutate": seed, "count": n, "dir": ...}`` reads n mutants of the seed files (``mutate.py``).
+For each it forks a child, waits at most ``TIMEOUT`` seconds and prints one JSON line:
+the child's report, or ``{"error": "died", "status": ...}`` when it crashed or timed out.
+:class:`Server` is the tests' side of it.
 """
 
+from __future__ import annotations
+
 import json
+import os
+import re
 import resource
+import signal
+import subprocess
 import sys
 import time
+import warnings
+from pathlib import Path
 
-LIMIT = 1 << 30  # address space: 1 GiB
-resource.setrlimit(resource.RLIMIT_AS, (LIMIT, LIMIT))
+LIMIT = 1 << 30
+TIMEOUT = 60.0
 
-import mano_core as mc  # noqa: E402
-from mano_core.formats.safe_pickle import safe_load  # noqa: E402
 
-loader, path = sys.argv[1], sys.argv[2]
-read = {"load": mc.load, "params": mc.read_params_file,
-        "safe_load": lambda p: safe_load(open(p, "rb").read())}[loader]
-t0 = time.perf_counter()
-try:
-    read(path)
-    error, message = None, ""
-except Exception as e:  # the parent checks which
-    error, message = type(e).__name__, str(e)
-seconds = time.perf_counter() - t0
-with open("/proc/self/status") as f:  # VmHWM: peak resident memory of this process image
-    peak = next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024
-print(json.dumps({"error": error, "message": message[:500], "peak_mb": round(peak, 1),
-                  "seconds": round(seconds, 3)}))
+class Server:
+    """Start the fork server; :meth:`ask` sends one request and returns its report."""
+
+    def __init__(self):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        self.proc = subprocess.Popen([sys.executable, __file__], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, env=env)
+
+    def ask(self, **request) -> dict:
+        self.proc.stdin.write(json.dumps(request) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        assert line, "the fork server died"
+        return json.loads(line)
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait(timeout=30)
+
+
+def _peak_mb() -> float:
+    """VmHWM: the peak resident memory of this process (from its fork on)."""
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024
+
+
+def _read(loader: str, path: str) -> dict:
+    import mano_core as mc
+    from mano_core.formats.safe_pickle import safe_load
+
+    read = {"load": mc.load, "params": mc.read_params_file,
+            "safe_load": lambda p: safe_load(Path(p).read_bytes())}[loader]
+    t0 = time.perf_counter()
+    try:
+        read(path)
+        error, message = None, ""
+    except Exception as e:  # the test checks which
+        error, message = type(e).__name__, str(e)
+    return {"error": error, "message": message[:500], "seconds": time.perf_counter() - t0}
+
+
+def _mutate(seed: int, count: int, folder: str) -> dict:
+    import mano_core as mc
+    import mutate
+
+    failures, slowest, loaded, reasons = [], 0.0, 0, set()
+    for i, (kind, data) in enumerate(mutate.mutants(seed, count)):
+        path = Path(folder) / f"mutant.{'pkl' if kind == 'pkl' else 'npz'}"
+        path.write_bytes(data)
+        t0 = time.perf_counter()
+        try:
+            (mc.read_params_file if kind == "params" else mc.load)(path)
+            loaded += 1
+        except mc.ModelFormatError as e:
+            reasons.add(re.sub(r"[0-9]+", "N", str(e).replace(str(path), ""))[:40])
+        except Exception as e:  # a bad file must give ModelFormatError, nothing else
+            if len(failures) < 20:
+                failures.append(f"mutant {i} ({kind}): {type(e).__name__}: {str(e)[:200]}")
+        slowest = max(slowest, time.perf_counter() - t0)
+    return {"failures": failures, "slowest": slowest, "loaded": loaded, "count": count,
+            "reasons": len(reasons)}
+
+
+def _in_child(request: dict) -> dict:
+    resource.setrlimit(resource.RLIMIT_AS, (LIMIT, LIMIT))
+    warnings.simplefilter("ignore")
+    if "mutate" in request:
+        out = _mutate(request["mutate"], request["count"], request["dir"])
+    else:
+        out = _read(request["loader"], request["path"])
+    out["peak_mb"] = _peak_mb()
+    return out
+
+
+def serve() -> None:
+    sys.path.insert(0, str(Path(__file__).parent))
+    import mano_core  # noqa: F401  (imported once, before forking)
+    import mutate  # noqa: F401
+
+    for line in sys.stdin:
+        request = json.loads(line)
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            os.close(r)
+            try:
+                out = _in_child(request)
+            except BaseException as e:  # report anything, even MemoryError, as data
+                out = {"error": f"child failed: {type(e).__name__}: {str(e)[:300]}"}
+            os.write(w, json.dumps(out).encode())
+            os._exit(0)
+        os.close(w)
+        status = _wait(pid)
+        with os.fdopen(r, "rb") as f:
+            data = f.read()
+        out = json.loads(data) if data else {"error": "died", "status": status}
+        print(json.dumps(out), flush=True)
+
+
+def _wait(pid: int) -> str:
+    deadline = time.monotonic() + TIMEOUT
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
+                    else f"exit {os.WEXITSTATUS(status)}")
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return f"killed after {TIMEOUT:g} s"
+        time.sleep(0.002)
+
+
+if __name__ == "__main__":
+    serve()

@@ -1,6 +1,7 @@
 """The mano-hands command line, run as a subprocess like a user would."""
 
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -117,3 +118,51 @@ def test_console_script_is_installed(right_file):
     assert exe.exists(), "the mano-hands console script is missing (pip install -e .)"
     r = subprocess.run([str(exe), "info", str(right_file)], capture_output=True, text=True)
     assert r.returncode == 0 and "side:        right" in r.stdout
+
+
+def _vertices(path):
+    return np.array([[float(x) for x in l.split()[1:]] for l in path.read_text().splitlines()
+                     if l.startswith("v ")])
+
+
+def test_pose_from_canonical_params_files(tmp_path, right_file):
+    """Files of mano_core.write_params_file: one hand, or two (the model's side is used)."""
+    rng = np.random.default_rng(3)
+    m = mc.load(right_file)
+    right = mc.HandParams(rng.normal(size=10), rng.normal(scale=0.3, size=45),
+                          rng.normal(size=3), rng.normal(size=3))
+    for hands in (right, {"right": right, "left": right.mirrored()}):
+        params = mc.write_params_file(tmp_path / "p.npz", hands)
+        out = tmp_path / "hand.obj"
+        r = run("pose", right_file, "--params", params, "--out", out)
+        assert r.returncode == 0, r.stderr
+        np.testing.assert_allclose(_vertices(out), m.forward(*right.arrays().values()).vertices[0],
+                                   atol=1e-8)
+
+
+@pytest.mark.parametrize("kind, code, msg", [
+    ("many frames", 2, "pose writes one mesh; .* holds 200000 frames"),
+    ("npy", 1, "not a readable .npz file"),
+    ("truncated", 1, "not a readable .npz file"),
+    ("unknown", 2, r"unknown arrays \['extra'\]"),
+    ("object", 1, "'hand_pose': dtype object not allowed"),
+])
+def test_bad_params_files(tmp_path, right_file, kind, code, msg):
+    p = tmp_path / "p.npz"
+    if kind == "many frames":  # checked before any work (it took 36 s and 6 GB before)
+        np.savez(p, hand_pose=np.zeros((200_000, 45)))
+    elif kind == "npy":
+        np.save(tmp_path / "p.npy", np.zeros(45))
+        (tmp_path / "p.npy").rename(p)
+    elif kind == "truncated":
+        np.savez_compressed(p, hand_pose=np.zeros(45))
+        p.write_bytes(p.read_bytes()[:100])
+    elif kind == "unknown":
+        np.savez(p, hand_pose=np.zeros(45), extra=np.zeros(1))
+    else:
+        np.savez(p, hand_pose=np.array([None] * 45))
+    out = tmp_path / "o.obj"
+    r = run("pose", right_file, "--params", p, "--out", out)
+    assert r.returncode == code, r.stderr
+    assert re.search(msg, r.stderr.splitlines()[-1]), r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()

@@ -1,6 +1,7 @@
 """Loading and saving: official-style pickles without chumpy/scipy, hostile and corrupt files."""
 
 import hashlib
+import io
 import os
 import pathlib
 import pickle
@@ -12,8 +13,12 @@ import zipfile
 import numpy as np
 import pytest
 
+import hostile
 import mano_core as mc
 import py2pickle
+from mano_core.formats.arrays import npz_members, read_npz
+from mano_core.formats.pickle_scan import scan_pickle
+from mano_core.formats.safe_pickle import safe_load
 from synth import make_model
 
 FIELDS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "parents", "faces",
@@ -296,3 +301,69 @@ def test_npz_is_a_plain_zip_of_arrays(tmp_path):
     assert "meta.npy" in names and "posedirs.npy" in names
     with np.load(p, allow_pickle=False) as z:
         assert z["posedirs"].dtype == np.float64
+
+
+@pytest.mark.parametrize("first", [0, 1])
+def test_reads_python2_text_pickle_exactly(tmp_path, first):
+    """Protocol 0 as Python 2 wrote it: binary data in escaped STRING lines, text memo indices
+    from 0 (pickle.py) or 1 (cPickle)."""
+    m = make_model(4, tips=False)
+    data = hostile.Py2TextPickler(first).dumps(py2pickle.official_layout(m))
+    assert data.startswith(b"(dp%d\nS'" % first) and b"\\x" in data
+    path = tmp_path / "MANO_RIGHT.pkl"
+    path.write_bytes(data)
+    assert_same_model(mc.load(path), m)
+
+
+@pytest.mark.parametrize("protocol", range(6))
+def test_reads_python3_pickles_of_plain_arrays_exactly(tmp_path, protocol):
+    """MANO's layout re-saved without chumpy by Python 3 (e.g. smplx's clean-up script), with
+    every protocol: bytes via _codecs.encode, BINBYTES, frames, _frombuffer with bytearrays."""
+    m = make_model(5, tips=False)
+    d = py2pickle.official_layout(m, chumpy_shapedirs=False, sparse_regressor=False)
+    d["posedirs"] = np.asfortranarray(d["posedirs"])
+    d["weights"] = d["weights"].astype(">f8")
+    path = tmp_path / "clean.pkl"
+    path.write_bytes(pickle.dumps(d, protocol=protocol))
+    assert_same_model(mc.load(path), m)
+
+
+def test_one_byte_budget_for_all_arrays_of_a_file():
+    a, b = np.arange(100.0), np.ones((10, 10), np.int64)  # 800 bytes each
+    data = pickle.dumps({"a": a, "b": b, "again": a}, protocol=2)
+    out = safe_load(data, budget=1600)  # 'again' is the same array: converted once
+    np.testing.assert_array_equal(out["a"], a)
+    assert out["again"] is out["a"]
+    with pytest.raises(mc.ModelFormatError, match="over the 1.56 KiB limit for all arrays"):
+        safe_load(data, budget=1599)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, a=a, b=b)
+    assert sorted(read_npz(buf.getvalue(), budget=1600)) == ["a", "b"]
+    with pytest.raises(mc.ModelFormatError, match="'b'.*over the"):
+        read_npz(buf.getvalue(), budget=1599)
+
+
+@pytest.mark.parametrize("body, ok", [
+    (b"\x80\x02]q\x00h\x00.", True),    # memo index 0 after no put
+    (b"\x80\x02]q\x01h\x01.", True),    # one index skipped, as Python 2's pickle.py did
+    (b"\x80\x02]q\x02h\x02.", False),   # two
+    (b"\x80\x02(0N.", True),            # POP right after MARK drops the mark, as CPython does
+    (b"\x80\x02N(\x85.", False),       # TUPLE1 reaching below a mark
+    (b"\x80\x02}(U\x01aNu.", True),     # SETITEMS with a string key
+    (b"\x80\x02}(K\x01Nu.", False),     # an int key
+])
+def test_opcode_scan(body, ok):
+    if ok:
+        scan_pickle(body)
+        pickle.loads(body)  # and the standard unpickler agrees it is well formed
+    else:
+        with pytest.raises(mc.ModelFormatError):
+            scan_pickle(body)
+
+
+def test_npz_members_without_reading():
+    buf = io.BytesIO()
+    np.savez(buf, betas=np.zeros(10), pca=np.zeros(3))
+    assert sorted(npz_members(buf.getvalue())) == ["betas", "pca"]
+    with pytest.raises(mc.ModelFormatError, match="not a readable .npz"):
+        npz_members(b"\x93NUMPY not a zip")

@@ -3,12 +3,15 @@
 
 from __future__ import annotations
 
+import importlib.util
+import io
 import os
 import re
 import shutil
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +25,7 @@ from synth_hand import synthetic_hand
 
 SCRIPT = ROOT / "scripts" / "make_hands.py"
 FPS = 24  # the default scene's frame rate
+MAX_FRAMES = 10_000  # make_hands.py's default --max-frames, as documented
 
 
 def run_script(args, tmp_path, *, python=sys.executable, timeout=120):
@@ -122,11 +126,37 @@ def _bad_poses(tmp_path, kind):
         arrays["global_orient"][1, 2] = np.nan
     elif kind == "pickled":
         arrays["hand_pose"] = np.array([object()] * 3, dtype=object)
+    elif kind == "too_many_frames":  # one more than the default --max-frames
+        frames = MAX_FRAMES + 1
+        arrays.update(hand_pose=np.zeros((frames, 45)), global_orient=np.zeros((frames, 3)),
+                      transl=np.zeros((frames, 3)))
+    elif kind == "two_hands":
+        arrays = {f"{s}_{k}": v for s in ("right", "left") for k, v in arrays.items()}
     if kind == "garbage":
         p.write_bytes(b"not an npz file")
+    elif kind in ("truncated", "npy", "no_suffix"):
+        np.savez_compressed(p, **arrays)
+        data = p.read_bytes()
+        if kind == "truncated":
+            p.write_bytes(data[: len(data) // 2])
+        elif kind == "npy":
+            np.save(tmp_path / "a.npy", arrays["hand_pose"])
+            (tmp_path / "a.npy").replace(p)
+        else:  # a member named 'betas' instead of 'betas.npy'
+            members = dict(zip(*_zip_members(data)))
+            members["betas"] = members.pop("betas.npy")
+            with zipfile.ZipFile(p, "w") as z:
+                for name, member in members.items():
+                    z.writestr(name, member)
     else:
         np.savez(p, **arrays)
     return p
+
+
+def _zip_members(data: bytes):
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        names = z.namelist()
+        return names, [z.read(n) for n in names]
 
 
 BAD_INPUTS = {
@@ -143,6 +173,22 @@ BAD_INPUTS = {
     "poses nan": (lambda t: ["--poses", _bad_poses(t, "nan")], r"NaN"),
     "poses pickle": (lambda t: ["--poses", _bad_poses(t, "pickled")], r"--poses"),
     "poses garbage": (lambda t: ["--poses", _bad_poses(t, "garbage")], r"not a readable"),
+    "poses truncated": (lambda t: ["--poses", _bad_poses(t, "truncated")],
+                        r"--poses: .*not a readable \.npz file"),
+    "poses npy": (lambda t: ["--poses", _bad_poses(t, "npy")], r"--poses: .*not a readable"),
+    "poses member without .npy": (lambda t: ["--poses", _bad_poses(t, "no_suffix")],
+                                  r"member 'betas' is not a \.npy array"),
+    "poses two hands": (lambda t: ["--poses", _bad_poses(t, "two_hands")], r"holds two hands"),
+    "poses over the frame limit": (lambda t: ["--poses", _bad_poses(t, "too_many_frames")],
+                                   rf"{MAX_FRAMES + 1} frames, more than the limit of "
+                                   rf"{MAX_FRAMES} \(raise it with --max-frames\)"),
+    "poses over --max-frames": (lambda t: ["--poses", _bad_poses(t, "ok"), "--max-frames", "2"],
+                                r"3 frames, more than the limit of 2"),
+    "max-frames zero": (lambda t: ["--max-frames", "0"], r"--max-frames: must be at least 1"),
+    "hostile model": (lambda t: ["--model", _write(t / "deep.pkl", b"\x80\x02}N" + b"\x85" * 100_000
+                                                   + b"Ns.")], r"--model: .*nested more than"),
+    "out inside a file": (lambda t: ["--out", _write(t / "afile", b"x") / "sub"],
+                          r"--out: .*is a file, not a folder"),
     "betas twice": (lambda t: ["--poses", _bad_poses(t, "ok"), "--betas", *["0"] * 10],
                     r"use one of them"),
     "bad format": (lambda t: ["--formats", "glb,obj"], r"--formats"),
@@ -174,10 +220,25 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, case):
     assert old.read_bytes() == b"previous export"
 
 
+def test_a_left_hand_poses_file_gives_the_mirrored_right_motion(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("make_hands_script", SCRIPT)
+    script = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, script)  # dataclasses look their module up
+    spec.loader.exec_module(script)
+    assert script.MAX_FRAMES == MAX_FRAMES
+    m = make_motion(frames=4, seed=3)
+    left = mc.HandParams(m.betas, m.hand_pose, m.global_orient, m.transl, "left")
+    betas, motion = script.load_poses(mc.write_params_file(tmp_path / "left.npz", left))
+    np.testing.assert_array_equal(betas, m.betas)
+    np.testing.assert_array_equal(motion.hand_pose, mc.mirror_pose(m.hand_pose))
+    np.testing.assert_array_equal(motion.global_orient, mc.mirror_pose(m.global_orient))
+    np.testing.assert_array_equal(motion.transl, mc.mirror_points(m.transl))
+
+
 def test_help_lists_the_public_arguments(tmp_path):
     r, _ = run_script(["--help"], tmp_path)
     assert r.returncode == 0
-    for opt in ("--model", "--hands", "--betas", "--poses", "--formats", "--out"):
+    for opt in ("--model", "--hands", "--betas", "--poses", "--formats", "--out", "--max-frames"):
         assert opt in r.stdout
 
 
