@@ -4,10 +4,12 @@ PY ?= python3.11
 VENV := .venv
 VENV_NP2 := .venv-np2
 VENV_TORCH := .venv-torch
+VENV_FUZZ := .venv-fuzz
+FUZZ_SECONDS ?= 90
 NODE_DIR := .node
 OUT ?= out
 
-.PHONY: demo test venv venv-np2 venv-torch node extension bench clean
+.PHONY: demo test venv venv-np2 venv-torch venv-fuzz node extension bench fuzz clean
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -26,6 +28,12 @@ $(VENV_TORCH)/.stamp: pyproject.toml
 	$(VENV_TORCH)/bin/pip install -qq --no-deps 'smplx==0.1.28'
 	touch $@
 
+# atheris (coverage-guided fuzzing; its wheel bundles libFuzzer) for `make fuzz` only.
+$(VENV_FUZZ)/.stamp: pyproject.toml
+	$(PY) -m venv $(VENV_FUZZ)
+	$(VENV_FUZZ)/bin/pip install -qq 'atheris==3.0.0' 'numpy>=2' -e .
+	touch $@
+
 $(NODE_DIR)/.stamp:
 	npm install --silent --no-audit --no-fund --prefix $(NODE_DIR) gltf-validator@2.0.0-dev.3.10
 	touch $@
@@ -33,6 +41,7 @@ $(NODE_DIR)/.stamp:
 venv: $(VENV)/.stamp
 venv-np2: $(VENV_NP2)/.stamp
 venv-torch: $(VENV_TORCH)/.stamp
+venv-fuzz: $(VENV_FUZZ)/.stamp
 node: $(NODE_DIR)/.stamp
 
 demo: venv
@@ -45,6 +54,12 @@ test: venv venv-np2 venv-torch node
 	$(VENV_TORCH)/bin/python -m pytest -q tests/compat
 	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export
 
+# Coverage-guided fuzzing of the loaders (.pkl, .npz, parameter files), FUZZ_SECONDS each; not
+# part of `make test`. Inputs that crash, hang or fail otherwise than ModelFormatError are kept
+# in fuzz-out/crashes and make the target fail.
+fuzz: venv-fuzz
+	$(VENV_FUZZ)/bin/python tests/fuzz/fuzz_loaders.py --seconds $(FUZZ_SECONDS) --out fuzz-out
+
 extension: venv
 	$(VENV)/bin/python scripts/build_extension.py --out dist
 
@@ -55,4 +70,4 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_export.py
 
 clean:
-	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(NODE_DIR) $(OUT) dist build
+	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(VENV_FUZZ) $(NODE_DIR) $(OUT) dist build fuzz-out
