@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ModelFormatError
 
 __all__ = ["MAX_ARRAY_BYTES", "MAX_FILE_BYTES", "MAX_NPZ_MEMBERS", "ByteBudget",
-           "read_file_bytes", "read_npz", "npz_members"]
+           "read_file_bytes", "read_npz", "npz_members", "size_text", "clip"]
 
 #: Bytes all arrays built from one file may take together: 32 x the ~4 MB of an official MANO
 #: file's arrays (posedirs alone is 2.5 MB), e.g. a hand mesh of up to ~40,000 vertices.
@@ -64,7 +64,8 @@ class ByteBudget:
 
 def read_file_bytes(path: str | os.PathLike, *, what: str = "file",
                     max_bytes: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of ``path``; ``FileNotFoundError`` if missing, ModelFormatError if too big/empty."""
+    """The bytes of ``path``: ``FileNotFoundError`` if missing, ModelFormatError if too big or
+    empty (never more than ``max_bytes + 1`` bytes are read)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{what} not found: {p}")
@@ -124,7 +125,8 @@ def _open_npz(data: bytes, source: str) -> tuple[zipfile.ZipFile, dict[str, zipf
     # zipfile builds one object per central-directory record, each of which starts with this
     # signature: counting it bounds that work before it is done.
     if data.count(b"PK\x01\x02") > 4 * MAX_NPZ_MEMBERS:
-        raise ModelFormatError(f"{source}: not an .npz file of this project (too many zip entries)")
+        raise ModelFormatError(f"{source}: not an .npz file of this project "
+                               "(too many zip entries)")
     try:
         zf = zipfile.ZipFile(io.BytesIO(data))
         infos = zf.infolist()

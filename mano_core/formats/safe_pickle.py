@@ -16,16 +16,20 @@ from __future__ import annotations
 import io
 import math
 import pickle
+import re
 
 import numpy as np
 
 from ..errors import ModelFormatError
 from .arrays import MAX_ARRAY_BYTES, ByteBudget, clip, size_text
 from .pickle_scan import MAX_NESTING, scan_pickle
-from .stand_ins import (ALLOWED, ATOMS, DTYPE_CODE, ArrayRecord, ChumpyRecord, DtypeRecord,
-                        Record, ScalarRecord, SparseRecord, brief)
+from .stand_ins import (ALLOWED, ArrayRecord, ChumpyRecord, DtypeRecord, Record, ScalarRecord,
+                        SparseRecord, brief)
 
 __all__ = ["SafeUnpickler", "safe_load", "resolve"]
+
+_DTYPE_CODE = re.compile(r"(b1|[iu][1248]|f[248])")  # what numpy's dtype reduce writes
+_ATOMS = (str, bytes, int, float, bool, type(None))
 
 
 class SafeUnpickler(pickle.Unpickler):
@@ -72,13 +76,16 @@ def resolve(obj, budget: int | ByteBudget = MAX_ARRAY_BYTES):
 
 
 class _Resolver:
+    """``resolver(obj, depth)``: obj with its records converted; each object once (by id),
+    cycles and nesting deeper than MAX_NESTING refused, every array charged to the budget."""
+
     def __init__(self, budget: ByteBudget):
         self.budget = budget
         self.done: dict[int, object] = {}
         self.active: set[int] = set()
 
     def __call__(self, obj, depth: int):
-        if isinstance(obj, ATOMS):
+        if isinstance(obj, _ATOMS):
             return obj
         key = id(obj)
         if key in self.done:
@@ -117,7 +124,7 @@ class _Resolver:
         if not isinstance(rec, DtypeRecord) or not isinstance(getattr(rec, "args", None), tuple):
             raise ModelFormatError(f"malformed numpy dtype ({brief(rec)})")
         code = rec.args[0] if rec.args else None
-        if not (isinstance(code, str) and DTYPE_CODE.fullmatch(code)):
+        if not (isinstance(code, str) and _DTYPE_CODE.fullmatch(code)):
             what = "complex numbers" if isinstance(code, str) and code[:1] == "c" else \
                 f"dtype {clip(code, 20) if isinstance(code, str) else brief(code)}"
             raise ModelFormatError(f"refusing {what}: only real numeric arrays are allowed")

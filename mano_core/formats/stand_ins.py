@@ -10,15 +10,10 @@ A record's state is set once and read later by the resolver.
 
 from __future__ import annotations
 
-import re
-
 from ..errors import ModelFormatError
 
-__all__ = ["ALLOWED", "ATOMS", "DTYPE_CODE", "Record", "ArrayRecord", "DtypeRecord",
-           "ScalarRecord", "ChumpyRecord", "SparseRecord", "CsrRecord", "StandIn", "brief"]
-
-DTYPE_CODE = re.compile(r"(b1|[iu][1248]|f[248])")  # what numpy's dtype reduce writes
-ATOMS = (str, bytes, int, float, bool, type(None))
+__all__ = ["ALLOWED", "Record", "ArrayRecord", "DtypeRecord", "ScalarRecord", "ChumpyRecord",
+           "SparseRecord", "CsrRecord", "StandIn", "brief"]
 
 
 class Record:

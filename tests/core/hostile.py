@@ -334,8 +334,8 @@ PICKLES = {f.__name__: f for f in (
     sparse_in_every_field, frombuffer_int, ndarray_called, ndarray_newobj, huge_shape_array,
     complex_array, bad_dtype_state, ragged_list_field, poison_encode_defaults, exec_via_reduce,
     exec_via_chumpy_state, exec_via_reconstruct_class, exec_via_stack_global, exec_via_inst,
-    exec_via_ext, exec_via_build_setstate, persistent_id, protocol_6, bytes8_declares_2_60, frame_past_end,
-    many_opcodes, stack_underflow, bad_utf8, encode_non_latin1, set_of_tuples,
+    exec_via_ext, exec_via_build_setstate, persistent_id, protocol_6, bytes8_declares_2_60,
+    frame_past_end, many_opcodes, stack_underflow, bad_utf8, encode_non_latin1, set_of_tuples,
     truncated_model)}
 PICKLES["shared_lists_50_deep"] = lambda: shared_lists(50)
 

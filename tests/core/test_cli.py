@@ -150,7 +150,7 @@ def test_pose_from_canonical_params_files(tmp_path, right_file):
 def test_bad_params_files(tmp_path, right_file, kind, code, msg):
     p = tmp_path / "p.npz"
     if kind == "many frames":  # checked before any work (it took 36 s and 6 GB before)
-        np.savez(p, hand_pose=np.zeros((200_000, 45)))
+        np.savez(p, hand_pose=np.zeros(45), transl=np.zeros((200_000, 3)))
     elif kind == "npy":
         np.save(tmp_path / "p.npy", np.zeros(45))
         (tmp_path / "p.npy").rename(p)

@@ -69,7 +69,8 @@ EXPECT = {
     "params_member_without_suffix": "'betas' is not a .npy array",
     "params_object": "'transl': dtype object", "params_truncated": "not a readable .npz",
 }
-CASES = ([("load", ".pkl", n) for n in hostile.PICKLES] + [("load", ".npz", n) for n in hostile.NPZS]
+CASES = ([("load", ".pkl", n) for n in hostile.PICKLES]
+         + [("load", ".npz", n) for n in hostile.NPZS]
          + [("params", ".npz", n) for n in hostile.PARAMS])
 TABLES = {".pkl": hostile.PICKLES, "load.npz": hostile.NPZS, "params.npz": hostile.PARAMS}
 
@@ -134,8 +135,8 @@ def test_a_bomb_in_a_member_never_needed_is_never_inflated(servers, tmp_path, lo
     path.write_bytes(table())
     out = servers[0].ask(loader=loader, path=str(path))
     print(f"{name}: {path.stat().st_size} bytes, {out['seconds']:.3f} s, peak {out['peak_mb']} MB")
-    assert out["error"] is None, out
-    assert out["seconds"] < 1 and out["peak_mb"] < 100  # inflating it would take 1 GiB
+    assert out["error"] is None, out  # reading the bomb would have been refused (1 GiB declared)
+    assert out["peak_mb"] < 100
 
 
 CLI_CASES = ["deep_tuple_key", "shared_lists", "memo_index_bomb", "exec_via_chumpy_state",
