@@ -60,6 +60,16 @@ def array_record(shape: bytes, raw: bytes, dtype: bytes | None = None) -> bytes:
             + tup(i4(1), shape, dtype or dtype_f8(), b"\x89", raw) + b"b")
 
 
+def chumpy_select(a: np.ndarray, seed: int = 0) -> Reduce:
+    """A ``chumpy.reordering.Select`` whose value is ``a``: a permuted copy and its indices."""
+    flat = np.array(a).ravel()
+    perm = np.random.default_rng(seed).permutation(flat.size)
+    base = np.empty_like(flat)
+    base[perm] = flat
+    return py2pickle.reconstructor("chumpy.reordering", "Select", {
+        "a": py2pickle.Ch(base), "idxs": perm, "preferred_shape": np.shape(a)})
+
+
 class Raw:
     """Bytes spliced as they are into a pickle written by :class:`HostilePickler`."""
 
@@ -497,12 +507,15 @@ def npz_complex() -> bytes:
     return zip_of(m)
 
 
-def npz_object() -> bytes:
-    m = model_members()
+def object_npy(n: int) -> bytes:
+    """An .npy of ``n`` pickled Python objects (what numpy reads only with allow_pickle)."""
     buf = io.BytesIO()
-    np.save(buf, np.array([None], dtype=object), allow_pickle=True)
-    m["weights.npy"] = buf.getvalue()
-    return zip_of(m)
+    np.save(buf, np.array([None] * n, dtype=object), allow_pickle=True)
+    return buf.getvalue()
+
+
+def npz_object() -> bytes:
+    return zip_of({**model_members(), "weights.npy": object_npy(1)})
 
 
 def npz_member_without_suffix() -> bytes:
@@ -558,11 +571,7 @@ def params_member_without_suffix() -> bytes:  # 'betas' instead of 'betas.npy'
 
 
 def params_object() -> bytes:
-    m = params_members()
-    buf = io.BytesIO()
-    np.save(buf, np.array([None] * 3, dtype=object), allow_pickle=True)
-    m["transl.npy"] = buf.getvalue()
-    return zip_of(m)
+    return zip_of({**params_members(), "transl.npy": object_npy(3)})
 
 
 def params_truncated() -> bytes:

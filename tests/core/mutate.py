@@ -22,7 +22,7 @@ import numpy as np
 
 import mano_core as mc
 import py2pickle
-from hostile import Py2TextPickler
+from hostile import Py2TextPickler, chumpy_select
 from mano_core.formats.pickle_scan import genops
 from synth import make_model
 
@@ -35,14 +35,7 @@ _OPCODES = [op.code.encode("latin-1") for op in pickletools.opcodes]
 def seeds() -> tuple[tuple[str, bytes], ...]:
     m = make_model(1, verts_per_joint=1, tips=False)
     official = py2pickle.official_layout(m)
-    select = py2pickle.official_layout(m, chumpy_shapedirs=False)
-    flat = np.array(m.shapedirs).ravel()
-    perm = np.random.default_rng(0).permutation(flat.size)
-    base = np.empty_like(flat)
-    base[perm] = flat
-    select["shapedirs"] = py2pickle.reconstructor(
-        "chumpy.reordering", "Select",
-        {"a": py2pickle.Ch(base), "idxs": perm, "preferred_shape": m.shapedirs.shape})
+    select = {**official, "shapedirs": chumpy_select(m.shapedirs)}
     plain = py2pickle.official_layout(m, chumpy_shapedirs=False, sparse_regressor=False)
     out = [("pkl", py2pickle.dumps(official)), ("pkl", Py2TextPickler(1).dumps(official)),
            ("pkl", py2pickle.dumps(select)), ("pkl", mc.formats.mano_pkl.write(m)),

@@ -74,13 +74,7 @@ def test_chumpy_is_not_importable_here():
 def test_reads_chumpy_select(tmp_path):
     m = make_model(4, tips=False)
     d = py2pickle.official_layout(m)
-    flat = np.array(m.shapedirs).ravel()
-    perm = np.random.default_rng(0).permutation(flat.size)
-    base = np.empty_like(flat)
-    base[perm] = flat
-    d["shapedirs"] = py2pickle.reconstructor(
-        "chumpy.reordering", "Select",
-        {"a": py2pickle.Ch(base), "idxs": perm, "preferred_shape": m.shapedirs.shape})
+    d["shapedirs"] = hostile.chumpy_select(m.shapedirs)
     path = tmp_path / "m.pkl"
     path.write_bytes(py2pickle.dumps(d))
     np.testing.assert_array_equal(mc.load(path).shapedirs, m.shapedirs)
