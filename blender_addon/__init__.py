@@ -3,29 +3,36 @@
 Scripting interface (``bpy.ops.mano``): ``add_hand(side='RIGHT'|'LEFT'|'BOTH', model_path='')``,
 ``update_joints()``, ``set_pose(hand_pose=(15 x 3), global_orient=, transl=, values='', pca='')``,
 ``reset_pose()``, ``randomize_shape()``, ``reset_shape()``, ``mirror_pose()``,
-``toggle_correctives(action=)``; each acts on the active hand or on ``target=<name>``.
+``toggle_correctives(action=)``, ``export(preset=, filepath=)``; each acts on the active hand or
+on ``target=<name>``.
+
+Importing this package needs no Blender: ``bpy`` and the modules that use it are imported by
+:func:`register`, so the bpy-free parts (``presets``, ``errors``) can be used and tested alone.
 """
 
-import bpy
 
-from . import export, operators, panel, preferences, properties
+def _classes() -> tuple:
+    from . import export_operator, operators, panel, preferences, properties
 
-_classes = (
-    *properties.classes,
-    *preferences.classes,
-    *operators.classes,
-    *export.classes,
-    *panel.classes,
-)
+    return (*properties.classes, *preferences.classes, *operators.classes,
+            *export_operator.classes, *panel.classes)
 
 
 def register():
-    for cls in _classes:
+    import bpy
+
+    from . import properties
+
+    for cls in _classes():
         bpy.utils.register_class(cls)
     properties.register_pointer()
 
 
 def unregister():
+    import bpy
+
+    from . import properties
+
     properties.unregister_pointer()
-    for cls in reversed(_classes):
+    for cls in reversed(_classes()):
         bpy.utils.unregister_class(cls)

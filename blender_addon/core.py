@@ -18,3 +18,5 @@ def _load():
 mc = _load()
 rig = importlib.import_module(mc.__name__ + ".rig")
 naming = mc.naming
+validate = importlib.import_module(mc.__name__ + ".validate")
+fileio = importlib.import_module(mc.__name__ + ".fileio")

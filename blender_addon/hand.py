@@ -10,11 +10,8 @@ import bpy
 import numpy as np
 
 from . import builder
-from .core import mc, naming, rig
-
-
-class HandError(ValueError):
-    """An object is not a MANO hand, or parameters have the wrong size."""
+from .core import mc, naming, rig, validate
+from .errors import HandError
 
 
 # ---------------------------------------------------------------------- finding hands
@@ -72,13 +69,16 @@ def rest_orientations(arm) -> np.ndarray:
     return builder.bone_rest_matrices(arm, bone_names(arm))
 
 
-def _vector(name: str, x, sizes: tuple[int, ...]) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
+def _vector(name: str, x, sizes: tuple[int, ...], max_abs: float | None = None) -> np.ndarray:
+    """``x`` as a flat vector of one of ``sizes`` numbers (any nesting), checked by the core."""
+    try:
+        a = validate.float_array(name, x, max_abs=max_abs)
+    except ValueError as e:
+        raise HandError(str(e)) from None
     if a.size not in sizes or a.ndim > 2:
-        want = " or ".join(str(s) for s in sizes)
+        want = " or ".join(str(s) for s in sizes) if len(sizes) < 4 else \
+            f"{sizes[0]} to {sizes[-1]}"
         raise HandError(f"{name}: expected {want} numbers, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise HandError(f"{name}: contains NaN or infinite values")
     return a.ravel()
 
 
@@ -95,21 +95,18 @@ def get_betas(arm) -> np.ndarray:
 
 def set_betas(arm, betas, *, update=True) -> None:
     """Set the ``beta_*`` shape keys to ``betas`` (S,) and, with ``update``, move the joints."""
-    s = num_betas(arm)
-    b = _vector("betas", betas, (s,))
-    if np.abs(b).max(initial=0.0) > builder.BETA_RANGE:
-        raise HandError(f"betas: |beta| must be at most {builder.BETA_RANGE:g}")
+    b = _vector("betas", betas, (num_betas(arm),), max_abs=builder.BETA_RANGE)
     blocks = mesh_of(arm).data.shape_keys.key_blocks
-    for n in range(s):
-        blocks[naming.beta_key(n)].value = float(b[n])
+    for n, value in enumerate(b):
+        blocks[naming.beta_key(n)].value = float(value)
     if update:
         update_joints(arm)
 
 
 def joints_for(arm, betas) -> np.ndarray:
-    """Rest joints J(beta) (16, 3) from the basis stored on the armature."""
-    basis = np.asarray(arm.data[builder.PROP_JOINT_BASIS], float).reshape(-1, 16, 3)
-    return basis[0] + np.tensordot(np.asarray(betas, float), basis[1:], axes=1)
+    """Rest joints J(beta) (16, 3) from the joint basis stored on the armature."""
+    basis = np.asarray(arm.data[builder.PROP_JOINT_BASIS], float)
+    return mc.lbs.joints_from_basis(basis.reshape(-1, naming.NUM_JOINTS, 3), betas)
 
 
 def update_joints(arm, context=None, *, force=False) -> bool:
@@ -189,15 +186,13 @@ def randomize_shape(arm, scale=1.0, seed=None) -> np.ndarray:
 
 # ---------------------------------------------------------------------- pose
 def pose_from_pca(arm, coeffs) -> np.ndarray:
-    """Hand pose (45,) from 1..45 PCA coefficients: ``c @ components[:n] + mean`` (smplx)."""
-    c = np.asarray(coeffs, dtype=float).ravel()
-    if not 1 <= c.size <= 45:
-        raise HandError(f"PCA coefficients: expected 1 to 45 numbers, got {c.size}")
-    if not np.all(np.isfinite(c)):
-        raise HandError("PCA coefficients: contains NaN or infinite values")
-    comps = np.asarray(arm.data[builder.PROP_COMPONENTS], float).reshape(45, 45)
+    """Hand pose (45,) from 1..45 PCA coefficients: ``c @ components[:n] + mean`` (smplx), with
+    the PCA basis stored on the armature."""
+    n = naming.NUM_POSE
+    c = _vector("PCA coefficients", coeffs, tuple(range(1, n + 1)))
+    comps = np.asarray(arm.data[builder.PROP_COMPONENTS], float).reshape(n, n)
     mean = np.asarray(arm.data[builder.PROP_MEAN], float)
-    return c @ comps[: c.size] + mean
+    return mc.model.pose_from_pca(c, comps, mean)
 
 
 def set_pose(arm, hand_pose, global_orient=None, transl=None) -> None:
@@ -246,7 +241,8 @@ def mirror_pose_to(src, dst, *, shape=True) -> None:
     hp, go, tr = get_pose(src)
     if shape and num_betas(src) == num_betas(dst):
         set_betas(dst, get_betas(src))
-    set_pose(dst, mc.mirror_pose(hp), mc.mirror_pose(go), tr * np.array([-1.0, 1.0, 1.0]))
+    mirrored = mc.HandParams(get_betas(src), hp, go, tr, side_of(src)).mirrored()
+    set_pose(dst, mirrored.hand_pose[0], mirrored.global_orient[0], mirrored.transl[0])
 
 
 # ---------------------------------------------------------------------- correctives

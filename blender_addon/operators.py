@@ -11,16 +11,17 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 
 from . import builder, hand, models, preferences
 from .core import mc
+from .errors import HandError, MANOError
 
-# Errors a user can cause with inputs; anything else is a bug and propagates.
-_DOMAIN_ERRORS = (FileNotFoundError, IsADirectoryError, PermissionError, mc.ModelFormatError,
-                  ValueError, TypeError)
+#: Errors a user can cause with inputs (bad files, missing paths, wrong parameters); anything
+#: else is a bug and propagates with its traceback.
+DOMAIN_ERRORS = (MANOError, mc.ModelFormatError, OSError)
 
 
 def _target(context, name: str):
     ob = bpy.data.objects.get(name) if name else context.active_object
     if name and ob is None:
-        raise hand.HandError(f"no object named {name!r}")
+        raise HandError(f"no object named {name!r}")
     return hand.require_hand(ob)
 
 
@@ -33,7 +34,7 @@ class _HandOperator:
     def execute(self, context):
         try:
             self.run(context, _target(context, self.target))
-        except _DOMAIN_ERRORS as e:
+        except DOMAIN_ERRORS as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         return {"FINISHED"}
@@ -67,7 +68,7 @@ class MANO_OT_add_hand(bpy.types.Operator):
             for note in notes:
                 self.report({"WARNING"}, note)
             builder.build_hands(context, chosen, context.scene.cursor.location)
-        except _DOMAIN_ERRORS as e:
+        except DOMAIN_ERRORS as e:
             self.report({"ERROR"}, f"MANO: {e}")
             return {"CANCELLED"}
         return {"FINISHED"}
@@ -89,7 +90,7 @@ def _numbers(text: str) -> np.ndarray:
     try:
         return np.array([float(p) for p in parts])
     except ValueError:
-        raise hand.HandError(f"not a list of numbers: {text[:60]!r}") from None
+        raise HandError(f"not a list of numbers: {text[:60]!r}") from None
 
 
 class MANO_OT_set_pose(_HandOperator, bpy.types.Operator):
@@ -127,13 +128,13 @@ class MANO_OT_set_pose(_HandOperator, bpy.types.Operator):
         go = np.array(self.global_orient)
         if self.pca.strip():
             if self.values.strip():
-                raise hand.HandError("give either PCA coefficients or values, not both")
+                raise HandError("give either PCA coefficients or values, not both")
             pose = hand.pose_from_pca(arm, _numbers(self.pca))
         elif self.values.strip():
             pose = _numbers(self.values)
             if pose.size == 48:
                 if np.any(go):
-                    raise hand.HandError("48 values include the global orientation; "
+                    raise HandError("48 values include the global orientation; "
                                          "do not give global_orient too")
                 pose, go = pose[3:], pose[:3]
         else:

@@ -2,7 +2,8 @@
 
 import bpy
 
-from . import export, hand, preferences
+from . import hand, preferences
+from .presets import PRESETS
 
 
 class MANO_PT_hands(bpy.types.Panel):
@@ -47,7 +48,7 @@ class MANO_PT_hands(bpy.types.Panel):
 
         col = layout.column(align=True)
         col.label(text="Export")
-        for pid, preset in export.PRESETS.items():
+        for pid, preset in PRESETS.items():
             col.operator("mano.export", text=preset.label).preset = pid
 
 

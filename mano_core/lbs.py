@@ -27,6 +27,7 @@ __all__ = [
     "skin",
     "chain_levels",
     "joint_depths",
+    "joints_from_basis",
 ]
 
 
@@ -52,6 +53,17 @@ def rodrigues(aa: np.ndarray) -> np.ndarray:
     rot += c[..., None] * np.eye(3, dtype=dt)
     rot += ((np.sin(theta) * k) @ _SKEW.astype(dt, copy=False)).reshape(rot.shape)
     return rot
+
+
+def joints_from_basis(basis: np.ndarray, betas: np.ndarray | None) -> np.ndarray:
+    """Rest joints of a shape from the joint basis ``J(b) = basis[0] + sum_n b_n basis[1 + n]``.
+
+    basis : (1 + S, J, 3) (``HandModel.joint_basis()``); betas : (S,) or (B, S) or None
+    -> (J, 3) or (B, J, 3).
+    """
+    if betas is None:
+        return basis[0].copy()
+    return basis[0] + np.tensordot(np.asarray(betas, dtype=basis.dtype), basis[1:], axes=1)
 
 
 def pose_features(rot: np.ndarray) -> np.ndarray:

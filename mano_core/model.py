@@ -9,6 +9,7 @@ from functools import cached_property
 import numpy as np
 
 from .engine import Engine
+from .lbs import joints_from_basis
 from .errors import ModelFormatError
 from .naming import NUM_JOINTS, NUM_POSE, NUM_POSE_FEATURES, check_side
 from . import validate
@@ -160,18 +161,22 @@ class HandModel:
         return (np.ascontiguousarray(self.v_template.T), np.ascontiguousarray(self.weights.T))
 
     @cached_property
-    def _joint_basis(self) -> tuple[np.ndarray, np.ndarray]:
-        """Rest joints as a linear function of betas: ``(16, 3)`` and ``(S, 48)``."""
+    def _basis(self) -> np.ndarray:
+        """(1 + S, 16, 3), read-only: see :meth:`joint_basis`."""
         j0 = self.J_regressor @ self.v_template
-        # (16 x V) x (V, 3, S) -> 16 x 3 x S
-        jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs).reshape(self.num_betas, 48)
-        return _readonly(j0), _readonly(np.ascontiguousarray(jd))
+        # (16 x V) x (V, 3, S) -> S x 16 x 3
+        jd = np.einsum("jv,vcs->sjc", self.J_regressor, self.shapedirs)
+        return _readonly(np.ascontiguousarray(np.concatenate([j0[None], jd], axis=0)))
+
+    @cached_property
+    def _joint_basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joint basis for the engine: ``(16, 3)`` and ``(S, 48)``."""
+        return self._basis[0], self._basis[1:].reshape(self.num_betas, 3 * NUM_JOINTS)
 
     def joint_basis(self) -> np.ndarray:
         """Rest joints as a linear function of betas, ``J(b) = basis[0] + sum_n b_n basis[1 + n]``:
-        (1 + S, 16, 3) float (a new array)."""
-        j0, jd = self._joint_basis
-        return np.concatenate([j0[None], jd.reshape(-1, NUM_JOINTS, 3)], axis=0)
+        (1 + S, 16, 3) float (a new array; see ``lbs.joints_from_basis``)."""
+        return self._basis.copy()
 
     # ------------------------------------------------------------------ evaluation
     def rest_joints(self, betas: np.ndarray | None = None) -> np.ndarray:
@@ -179,12 +184,9 @@ class HandModel:
 
         betas : (S,) or (B, S) or None -> (16, 3) or (B, 16, 3).
         """
-        j0, jd = self._joint_basis
-        if betas is None:
-            return j0.copy()
-        b, single = batched("betas", betas, self.num_betas, self.dtype, finite=True)
-        out = j0 + (np.atleast_2d(b) @ jd).reshape(-1, NUM_JOINTS, 3)
-        return out[0] if single else out
+        if betas is not None:
+            betas, _ = batched("betas", betas, self.num_betas, self.dtype, finite=True)
+        return joints_from_basis(self._basis, betas)
 
     def shaped_vertices(self, betas: np.ndarray | None = None) -> np.ndarray:
         """Rest mesh of a shape, ``v_template + shapedirs @ betas``: (V, 3) or (B, V, 3)."""

@@ -10,10 +10,14 @@ Arguments
 --model PATH     MANO model (.pkl or .npz); default: the bundled synthetic hand.
 --hands SIDE     right | left | both (default both).
 --betas B*10     ten shape coefficients in [-10, 10] (default zeros, or the poses file's
-                 betas; giving both is an error).
+                 betas; given with --poses they replace the file's betas, which is logged).
 --poses FILE     .npz of right-hand MANO parameters: betas (10,), hand_pose (T, 45),
-                 global_orient (T, 3), transl (T, 3); they become frames 1..T, and the left
-                 hand performs the mirror image of the same motion.
+                 global_orient (T, 3), transl (T, 3); they become Blender frames 1..T (in the
+                 files: frame k at time (k - 1) / fps, the first at 0), and the left hand
+                 performs the mirror image of the same motion.
+--fps N          frame rate of the motion (default 24).
+--bake-shape     write the shaped hand (betas) as the rest mesh and skeleton in every format,
+--no-bake-shape  or in none; default: the presets' (FBX yes, glTF no).
 --formats LIST   comma-separated glb, fbx, blend (default glb,fbx).
 --out DIR        output folder (default out), created if missing.
 
@@ -32,7 +36,6 @@ import argparse
 import logging
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +48,7 @@ FORMATS = ("glb", "fbx", "blend")
 NUM_BETAS = 10
 MAX_FRAMES = 100_000
 MAX_BETA = 10.0
+DEFAULT_FPS = 24.0
 
 log = logging.getLogger("make_hands")
 
@@ -80,6 +84,8 @@ class Plan:
     formats: tuple[str, ...]
     out_dir: Path
     dense_weights: bool = False  # more than 4 skin influences per vertex
+    fps: float = DEFAULT_FPS
+    bake_shape: bool | None = None  # None: each preset's default
 
 
 def _script_argv(argv: list[str]) -> list[str]:
@@ -103,24 +109,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"{NUM_BETAS} shape coefficients")
     p.add_argument("--poses", default=None, metavar="FILE.npz",
                    help="right-hand MANO parameters: betas, hand_pose, global_orient, transl")
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS,
+                   help=f"frame rate of the motion (default {DEFAULT_FPS:g})")
+    p.add_argument("--bake-shape", action=argparse.BooleanOptionalAction, default=None,
+                   help="write the shaped hand as the rest pose (default: FBX yes, glTF no)")
     p.add_argument("--formats", default="glb,fbx", help="comma-separated: glb, fbx, blend")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder")
     return p
 
 
 def _finite_array(name: str, value, shape: tuple) -> "np.ndarray":
-    import numpy as np
+    from mano_core.validate import float_array
 
     try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: not numeric") from None
-    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-        want = "(" + ", ".join("T" if s is None else str(s) for s in shape) + ")"
-        raise InputError(f"{name}: expected shape {want}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: contains NaN or infinite values")
-    return a
+        return float_array(name, value, shape)
+    except ValueError as e:
+        raise InputError(str(e)) from None
 
 
 def _parse_betas(values: list[str]):
@@ -197,7 +201,7 @@ def validate(args: argparse.Namespace) -> Plan:
         betas, motion = load_poses(args.poses)
     if args.betas is not None:
         if motion is not None:
-            raise InputError("--betas and --poses both give betas; use one of them")
+            log.info("--betas replace the betas of the poses file")
         betas = _parse_betas(args.betas)
     if betas is None:
         betas = np.zeros(NUM_BETAS)
@@ -207,10 +211,12 @@ def validate(args: argparse.Namespace) -> Plan:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a folder")
+    if not (np.isfinite(args.fps) and 1.0 <= args.fps <= 1000.0):
+        raise InputError(f"--fps: expected a frame rate in 1..1000, got {args.fps:g}")
     sides = ("right", "left") if args.hands == "both" else (args.hands,)
     dense = bool(np.max(np.count_nonzero(model.weights, axis=1)) > 4)
     return Plan(str(Path(args.model).resolve()) if args.model else "", sides, betas, motion,
-                formats, out, dense)
+                formats, out, dense, float(args.fps), args.bake_shape)
 
 
 def output_paths(plan: Plan) -> dict[tuple[str, str], Path]:
@@ -235,15 +241,22 @@ def _check_blender() -> None:
 
 
 def _enable_addon():
-    """The add-on package: an enabled installed copy, else registered from this source tree."""
+    """The add-on package and whether this script registered it: an enabled installed copy,
+    else the source tree's, registered here (and unregistered by :func:`main`)."""
     import importlib
 
     for name, mod in list(sys.modules.items()):
         if name.startswith("bl_ext.") and name.endswith(".mano_hands") and hasattr(mod, "export"):
-            return mod
+            return mod, False
     addon = importlib.import_module("blender_addon")
     addon.register()
-    return addon
+    return addon, True
+
+
+def _set_fps(scene, fps: float) -> None:
+    """Scene frame rate ``fps`` as Blender stores it: an integer ``fps`` over ``fps_base``."""
+    whole = max(1, round(fps))
+    scene.render.fps, scene.render.fps_base = whole, whole / fps
 
 
 def _clear_scene() -> None:
@@ -259,32 +272,23 @@ def _save_blend(path: Path) -> None:
     """Save the scene as ``path`` through a temporary file in the same folder."""
     import bpy
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".blend")
-    os.close(fd)
-    os.remove(tmp)  # an existing file would make Blender write a .blend1 backup
-    try:
-        res = bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, check_existing=False)
+    from mano_core.fileio import atomic_target
+
+    with atomic_target(path) as tmp:  # a fresh name: Blender writes no .blend1 backup
+        res = bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, check_existing=False)
         if "FINISHED" not in res:
             raise RuntimeError(f"saving {path.name} failed ({res})")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    finally:
-        for leftover in (tmp, tmp + "1"):
-            if os.path.exists(leftover):
-                os.remove(leftover)
 
 
-def run(plan: Plan) -> int:
+def run(plan: Plan, addon) -> int:
     import bpy
 
     import mano_core as mc
 
-    addon = _enable_addon()
     log.info("Blender %s, add-on %s (%.2f s)", bpy.app.version_string, addon.__name__,
              time.perf_counter() - _T0)
     _clear_scene()
+    _set_fps(bpy.context.scene, plan.fps)
     hands = {}
     for side in plan.sides:
         t = time.perf_counter()
@@ -299,7 +303,7 @@ def run(plan: Plan) -> int:
             if side == "left":  # the mirror image of the right hand's motion
                 pose, orient = mc.mirror_pose(pose), mc.mirror_pose(orient)
                 transl = mc.mirror_points(transl)
-            addon.export.keyframe_motion(arm, pose, orient, transl, frame_start=1)
+            addon.keyframes.keyframe_motion(arm, pose, orient, transl, frame_start=1)
         hands[side] = arm
         log.info("built %s (%.2f s)%s", arm.name, time.perf_counter() - t,
                  f", keyed frames 1..{plan.motion.num_frames}" if plan.motion else "")
@@ -313,9 +317,10 @@ def run(plan: Plan) -> int:
         if fmt == "blend":
             _save_blend(path)
         elif fmt == "glb":
-            addon.export.export_hand(hands[side], path, "GLTF_WEB", all_influences=all_influences)
+            addon.export.export_hand(hands[side], path, "GLTF_WEB", all_influences=all_influences,
+                                     bake_shape=plan.bake_shape)
         else:
-            addon.export.export_hand(hands[side], path, "FBX_UNITY")
+            addon.export.export_hand(hands[side], path, "FBX_UNITY", bake_shape=plan.bake_shape)
         log.info("wrote %s (%d bytes, %.2f s)", path, path.stat().st_size,
                  time.perf_counter() - t)
     log.info("done in %.2f s since the script started", time.perf_counter() - _T0)
@@ -342,14 +347,33 @@ def main(argv: list[str] | None = None) -> int:
     log.info("model %s, hands %s, betas %s, %s, formats %s -> %s",
              plan.model_path or "bundled", "+".join(plan.sides),
              "zeros" if not plan.betas.any() else "given",
-             f"{plan.motion.num_frames} frames" if plan.motion else "rest pose",
-             ",".join(plan.formats), plan.out_dir)
+             f"{plan.motion.num_frames} frames at {plan.fps:g} fps" if plan.motion
+             else "rest pose", ",".join(plan.formats), plan.out_dir)
+    addon, registered = _enable_addon()
     try:
-        return run(plan)
+        return run(plan, addon)
     except Exception as e:  # noqa: BLE001 - report any export failure as one clear line
         log.error("export failed: %s: %s", type(e).__name__, e)
         return 1
+    finally:
+        if registered:
+            addon.unregister()
+
+
+def exit_process(status: int) -> None:
+    """End the process with ``status``.
+
+    The bpy wheels 4.2 and 4.5 can crash (segfault, status 139) or hang at interpreter exit after
+    an export or while classes are registered, even when everything succeeded, so outside a
+    Blender binary the script flushes its output and leaves with ``os._exit``, skipping that
+    teardown. Inside Blender, Blender itself ends the process.
+    """
+    if IN_BLENDER:
+        sys.exit(status)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -43,7 +43,7 @@ def exported(blender, addon, motion, tmp_path_factory) -> Exported:
     paths = {}
     for side, arm in arms.items():
         for preset in ("GLTF_WEB",) + FBX_PRESETS:
-            ext = addon.export.PRESETS[preset].extension
+            ext = addon.presets.PRESETS[preset].extension
             paths[(side, preset)] = addon.export.export_hand(
                 arm, out / f"hand_{side}_{preset.lower()}{ext}", preset)
     return Exported(motion, paths, bpy.context.scene.render.fps / bpy.context.scene.render.fps_base)

@@ -81,7 +81,7 @@ def build_hand(bpy, addon, side: str, *, model_path: str = "", betas=None, motio
     if betas is not None:
         addon.hand.set_betas(arm, betas)
     if motion is not None:
-        addon.export.keyframe_motion(arm, *motion.for_side(side), frame_start=1)
+        addon.keyframes.keyframe_motion(arm, *motion.for_side(side), frame_start=1)
     return arm
 
 

@@ -18,7 +18,8 @@ CASES = [(side, preset) for preset in FBX_PRESETS for side in SIDES]
 def _import(exported, side, preset):
     from fbx_readback import import_fbx
 
-    # Blender's importer shifts animation by one frame by default (anim_offset=1).
+    # Blender's importer shifts animation by one frame by default (anim_offset=1): keep the
+    # file's times, so file time k / fps is frame k.
     return import_fbx(exported.paths[(side, preset)], anim_offset=0.0)
 
 
@@ -27,16 +28,28 @@ def test_structure_bones_shape_keys_animation(blender, exported, side, preset):
     h = _import(exported, side, preset)
     assert h.bones == [naming.bone_name(k, side) for k in range(16)]  # no leaf bones
     assert h.shape_keys == [naming.beta_key(n) for n in range(10)] + list(naming.corrective_keys())
-    assert h.frame_range == (1, exported.motion.frames)
+    assert h.frame_range == (0, exported.motion.frames - 1)  # first frame at t = 0
     assert h.shape_key_animated
     model = mc.default_model(side)
     assert h.num_verts == model.num_verts
-    # vertex order: the Basis key holds the template, vertex for vertex (in metres)
-    co = np.empty(3 * h.num_verts)
-    h.mesh.data.shape_keys.key_blocks[0].data.foreach_get("co", co)
+    # vertex order: the Basis key holds the shaped template (FBX presets bake the betas),
+    # vertex for vertex (in metres); beta keys stay the shape blend shapes, with weight 0
+    blocks = h.mesh.data.shape_keys.key_blocks
     m = np.array(h.mesh.matrix_world)
-    rest = co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
-    np.testing.assert_allclose(rest, model.v_template, atol=1e-6, rtol=0)
+
+    def world_co(kb):
+        co = np.empty(3 * h.num_verts)
+        kb.data.foreach_get("co", co)
+        return co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+
+    rest = world_co(blocks[0])
+    np.testing.assert_allclose(rest, model.shaped_vertices(exported.motion.betas), atol=1e-6,
+                               rtol=0)
+    assert np.abs(rest - model.v_template).max() > 1e-3  # the betas really are baked in
+    for n in (0, 9):
+        np.testing.assert_allclose(world_co(blocks[naming.beta_key(n)]) - rest,
+                                   model.shapedirs[:, :, n], atol=1e-6, rtol=0)
+        assert blocks[naming.beta_key(n)].value == 0.0
     me = h.mesh.data
     assert len(me.polygons) == len(model.faces) and len(me.loops) == 3 * len(model.faces)
     loops = np.empty(len(me.loops), dtype=np.int32)
@@ -50,7 +63,7 @@ def test_reimported_animation_matches_forward(blender, exported, side, preset):
     h = _import(exported, side, preset)
     m = exported.motion
     ref = m.reference(mc.default_model(side))
-    got = h.play(range(1, m.frames + 1))
+    got = h.play(range(m.frames))
     errs = np.abs(got - ref).max(axis=(1, 2))
     print(f"FBX {preset} {side}: max error {errs.max():.2e} m over {m.frames} frames")
     assert errs.max() <= TOL

@@ -73,7 +73,7 @@ def test_vertex_count_and_order_are_the_models(exported, side):
 def test_animation_keys_bones_and_weights_at_every_frame(exported, side):
     a = _asset(exported, side)
     m = exported.motion
-    times = np.arange(1, m.frames + 1) / exported.fps
+    times = np.arange(m.frames) / exported.fps  # frame k at k / fps, the first at 0
     chans = a.channels()
     names = {a.gltf.nodes[c.node].name for c in chans if c.path == "rotation"}
     assert names == {naming.bone_name(k, side) for k in range(16)}
@@ -93,8 +93,8 @@ def test_file_alone_reproduces_forward_at_every_frame(exported, side):
     a = _asset(exported, side)
     m = exported.motion
     ref = m.reference(mc.default_model(side))
-    errs = [np.abs(gltf_to_blender(a.evaluate(f / exported.fps)) - ref[f - 1]).max()
-            for f in range(1, m.frames + 1)]
+    errs = [np.abs(gltf_to_blender(a.evaluate(k / exported.fps)) - ref[k]).max()
+            for k in range(m.frames)]
     print(f"glTF {side}: max error {max(errs):.2e} m over {m.frames} frames")
     assert max(errs) <= TOL
 
@@ -135,8 +135,8 @@ def test_dense_weights_need_all_influences(clean_scene, addon, tmp_path, motion)
         a = GltfAsset(out)
         idx, _ = a.skin_influences()
         assert (idx.shape[1] == 4) == (not all_inf)
-        errs[all_inf] = max(np.abs(gltf_to_blender(a.evaluate(f / fps)) - ref[f - 1]).max()
-                            for f in range(1, motion.frames + 1))
+        errs[all_inf] = max(np.abs(gltf_to_blender(a.evaluate(k / fps)) - ref[k]).max()
+                            for k in range(motion.frames))
         report = run_validator(out)
         assert (report["issues"]["numErrors"], report["issues"]["numWarnings"]) == (0, 0), \
             issues_text(report)
@@ -144,7 +144,7 @@ def test_dense_weights_need_all_influences(clean_scene, addon, tmp_path, motion)
     from fbx_readback import import_fbx
 
     fbx = addon.export.export_hand(arm, tmp_path / "dense.fbx", "FBX_UNITY")
-    err_fbx = np.abs(import_fbx(fbx, anim_offset=0.0).play(range(1, motion.frames + 1))
+    err_fbx = np.abs(import_fbx(fbx, anim_offset=0.0).play(range(motion.frames))
                      - ref).max()
     print(f"dense weights: glTF 4 influences {errs[False]:.2e} m, all influences "
           f"{errs[True]:.2e} m; FBX {err_fbx:.2e} m")

@@ -16,13 +16,13 @@ def test_operator_writes_each_preset_for_the_active_hand(clean_scene, addon, tmp
     bpy = clean_scene
     arm = build_hand(bpy, addon, "right", betas=motion.betas, motion=motion)
     mesh = addon.hand.mesh_of(arm)
-    for preset in addon.export.PRESETS.values():
+    for preset in addon.presets.PRESETS.values():
         path = tmp_path / f"hand_{preset.id}{preset.extension}"
         bpy.context.view_layer.objects.active = mesh  # the mesh selects its hand too
         assert bpy.ops.mano.export(preset=preset.id, filepath=str(path)) == {"FINISHED"}
         assert path.stat().st_size > 100_000
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        f"hand_{p.id}{p.extension}" for p in addon.export.PRESETS.values())
+        f"hand_{p.id}{p.extension}" for p in addon.presets.PRESETS.values())
 
 
 def test_operator_errors_are_reported(clean_scene, addon, tmp_path):
@@ -42,10 +42,10 @@ def test_failed_export_keeps_the_existing_file(clean_scene, addon, tmp_path):
     arm = build_hand(bpy, addon, "right")
     target = tmp_path / "hand.glb"
     target.write_bytes(b"previous export")
-    ex = addon.export
-    broken = ex.ExportPreset("BROKEN", "broken", ".glb", "exporter rejects its options",
-                             ex.GltfOptions(export_format="NOT_A_FORMAT"))
-    with pytest.raises(ex.ExportError, match="hand.glb"):
+    ex, pr = addon.export, addon.presets
+    broken = pr.ExportPreset("BROKEN", "broken", ".glb", "exporter rejects its options",
+                             pr.GltfOptions(export_format="NOT_A_FORMAT"))
+    with pytest.raises(addon.errors.ExportError, match="hand.glb"):
         ex.export_hand(arm, target, broken)
     assert target.read_bytes() == b"previous export"
     assert [p.name for p in tmp_path.iterdir()] == ["hand.glb"]  # no temporary left behind
@@ -81,8 +81,8 @@ def test_export_restores_state_and_ignores_the_correctives_toggle(clean_scene, a
     assert len(a.target_names()) == 145
     ref = motion.reference(mc.default_model("right"))
     fps = scene.render.fps
-    err = max(np.abs(gltf_to_blender(a.evaluate(f / fps)) - ref[f - 1]).max()
-              for f in range(1, motion.frames + 1))
+    err = max(np.abs(gltf_to_blender(a.evaluate(k / fps)) - ref[k]).max()
+              for k in range(motion.frames))
     assert err <= TOL
 
 
@@ -98,7 +98,7 @@ def test_static_fbx_has_no_animation(clean_scene, addon, tmp_path):
 
 
 def test_presets_are_plain_data_with_documented_conventions(addon):
-    ex = addon.export
+    ex = addon.presets
     assert list(ex.PRESETS) == ["GLTF_WEB", "FBX_UNITY", "FBX_UNREAL"]
     for p in ex.PRESETS.values():
         kw = p.kwargs()
@@ -131,10 +131,10 @@ def test_placed_hand_exports_in_its_model_frame(clean_scene, addon, tmp_path, mo
     ref = motion.reference(mc.default_model("left"))
     a = GltfAsset(glb)
     fps = bpy.context.scene.render.fps
-    err_gltf = max(np.abs(gltf_to_blender(a.evaluate(f / fps)) - ref[f - 1]).max()
-                   for f in range(1, motion.frames + 1))
+    err_gltf = max(np.abs(gltf_to_blender(a.evaluate(k / fps)) - ref[k]).max()
+                   for k in range(motion.frames))
     h = import_fbx(fbx, anim_offset=0.0)
-    err_fbx = np.abs(h.play(range(1, motion.frames + 1)) - ref).max()
+    err_fbx = np.abs(h.play(range(motion.frames)) - ref).max()
     print(f"placed hand: glTF {err_gltf:.2e} m, FBX {err_fbx:.2e} m")
     assert err_gltf <= TOL and err_fbx <= TOL
 
@@ -142,7 +142,7 @@ def test_placed_hand_exports_in_its_model_frame(clean_scene, addon, tmp_path, mo
 def test_keyframe_motion_checks_its_input(clean_scene, addon):
     bpy = clean_scene
     arm = build_hand(bpy, addon, "right")
-    km = addon.export.keyframe_motion
+    km = addon.keyframes.keyframe_motion
     with pytest.raises(ValueError, match=r"\(T, 45\)"):
         km(arm, np.zeros((3, 44)), np.zeros((3, 3)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="finite"):

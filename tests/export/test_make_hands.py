@@ -63,25 +63,58 @@ def test_both_hands_with_poses_read_back(blender, tmp_path, poses_file):
             hp_s, go_s, tr_s = hp, go, tr
         ref = mc.default_model(side).forward(betas, hp_s, go_s, tr_s).vertices
         a = GltfAsset(path)
-        err = max(np.abs(gltf_to_blender(a.evaluate(f / FPS)) - ref[f - 1]).max()
-                  for f in range(1, len(hp) + 1))
+        err = max(np.abs(gltf_to_blender(a.evaluate(k / FPS)) - ref[k]).max()
+                  for k in range(len(hp)))
         print(f"make_hands glb {side}: max error {err:.2e} m")
         assert err <= TOL
         fbx = import_fbx(out / f"hand_{side}.fbx", anim_offset=0.0)
-        assert fbx.frame_range == (1, len(hp))
-        err = np.abs(fbx.play(range(1, len(hp) + 1)) - ref).max()
+        assert fbx.frame_range == (0, len(hp) - 1)
+        err = np.abs(fbx.play(range(len(hp))) - ref).max()
         print(f"make_hands fbx {side}: max error {err:.2e} m")
         assert err <= TOL
 
 
 @pytest.mark.blender
-def test_demo_command_speed(tmp_path):
-    """``make demo``: both hands to glb and fbx; issue 5 asks for at most 5 s wall time."""
+def test_demo_command(tmp_path):
+    """``make demo``: both hands to glb and fbx (its speed is measured by bench_export.py)."""
     r, wall = run_script(["--hands", "both", "--formats", "glb,fbx", "--out", "out"], tmp_path)
     assert r.returncode == 0, r.stderr
     print(f"make demo (both hands, glb+fbx, Blender start included): {wall:.2f} s wall")
-    assert len(list((tmp_path / "out").iterdir())) == 4
-    assert wall <= 5.0
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "hand_left.fbx", "hand_left.glb", "hand_right.fbx", "hand_right.glb"]
+
+
+@pytest.mark.blender
+def test_betas_override_fps_and_no_bake_shape(blender, tmp_path, poses_file):
+    """``--betas`` replace the poses file's (logged), ``--fps 30`` times the frames, and
+    ``--no-bake-shape`` keeps the template as the FBX rest mesh with the betas as weights."""
+    betas = np.linspace(-1.5, 1.5, 10)
+    out = tmp_path / "out"
+    r, _ = run_script(["--hands", "right", "--poses", poses_file, "--betas", *betas,
+                       "--fps", "30", "--no-bake-shape", "--formats", "glb,fbx", "--out", out],
+                      tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "--betas replace the betas of the poses file" in r.stderr
+    with np.load(poses_file) as d:
+        assert np.abs(d["betas"] - betas).max() > 0.5
+        model = mc.default_model("right")
+        ref = model.forward(betas, d["hand_pose"], d["global_orient"], d["transl"]).vertices
+    a = GltfAsset(out / "hand_right.glb")
+    (chan,) = [c for c in a.channels() if c.path == "weights"]
+    np.testing.assert_allclose(chan.times, np.arange(len(ref)) / 30.0, rtol=0, atol=1e-6)
+    err = max(np.abs(gltf_to_blender(a.evaluate(k / 30.0)) - ref[k]).max()
+              for k in range(len(ref)))
+    print(f"make_hands --betas --fps 30 glb: max error {err:.2e} m")
+    assert err <= TOL
+    fbx = import_fbx(out / "hand_right.fbx", anim_offset=0.0)
+    blocks = fbx.mesh.data.shape_keys.key_blocks
+    basis = np.empty(3 * fbx.num_verts)
+    blocks[0].data.foreach_get("co", basis)
+    m = np.array(fbx.mesh.matrix_world)
+    np.testing.assert_allclose(basis.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3], model.v_template,
+                               atol=1e-6, rtol=0)
+    np.testing.assert_allclose([blocks[mc.naming.beta_key(n)].value for n in range(10)], betas,
+                               atol=1e-6)
 
 
 @pytest.mark.blender
@@ -100,8 +133,8 @@ def test_dense_model_file_left_only(tmp_path, poses_file):
             mc.mirror_points(d["transl"])).vertices
     a = GltfAsset(out / "hand_left.glb")
     assert a.skin_influences()[0].shape[1] > 4
-    err = max(np.abs(gltf_to_blender(a.evaluate(f / FPS)) - ref[f - 1]).max()
-              for f in range(1, len(ref) + 1))
+    err = max(np.abs(gltf_to_blender(a.evaluate(k / FPS)) - ref[k]).max()
+              for k in range(len(ref)))
     print(f"make_hands dense model, left glb: max error {err:.2e} m")
     assert err <= TOL
 
@@ -143,8 +176,7 @@ BAD_INPUTS = {
     "poses nan": (lambda t: ["--poses", _bad_poses(t, "nan")], r"NaN"),
     "poses pickle": (lambda t: ["--poses", _bad_poses(t, "pickled")], r"--poses"),
     "poses garbage": (lambda t: ["--poses", _bad_poses(t, "garbage")], r"not a readable"),
-    "betas twice": (lambda t: ["--poses", _bad_poses(t, "ok"), "--betas", *["0"] * 10],
-                    r"use one of them"),
+    "bad fps": (lambda t: ["--fps", "0"], r"--fps: expected a frame rate"),
     "bad format": (lambda t: ["--formats", "glb,obj"], r"--formats"),
     "bad hands": (lambda t: ["--hands", "three"], r"--hands"),
     "out is a file": (lambda t: ["--out", _write(t / "afile", b"x")], r"not a folder"),
@@ -177,7 +209,8 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, case):
 def test_help_lists_the_public_arguments(tmp_path):
     r, _ = run_script(["--help"], tmp_path)
     assert r.returncode == 0
-    for opt in ("--model", "--hands", "--betas", "--poses", "--formats", "--out"):
+    for opt in ("--model", "--hands", "--betas", "--poses", "--fps", "--bake-shape",
+                "--formats", "--out"):
         assert opt in r.stdout
 
 
