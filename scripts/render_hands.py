@@ -17,10 +17,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
 
 import mano_core as mc  # noqa: E402
-from make_default_hand import joint_axes  # noqa: E402
+from mano_core.synthetic import mesh_joint_axes  # noqa: E402
 
 SKIN = np.array([0.93, 0.76, 0.65])
 LIGHT = np.array([-0.35, 0.55, 0.75])
@@ -32,10 +31,7 @@ def pointing_pose(model: mc.HandModel) -> np.ndarray:
     Angles are in degrees about each joint's rest axes (flexion, abduction, twist) of the
     synthetic hand's skeleton.
     """
-    joints = model.rest_joints()
-    tips = model.v_template[model.tip_vertex_ids]
-    tips_digit_order = tips[[1, 2, 4, 3, 0]]  # index, middle, pinky, ring, thumb
-    axes = joint_axes(joints, tips_digit_order)
+    axes = mesh_joint_axes(model.v_template, model.rest_joints(), model.tip_vertex_ids)
     ang = np.zeros((15, 3))
     ang[0:3, 0] = (5, 5, 3)  # index
     for d in (1, 2, 3):  # middle, pinky, ring

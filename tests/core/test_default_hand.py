@@ -8,8 +8,6 @@ beating plain LBS on held-out poses. numpy only (runs under numpy 1.x and 2.x).
 
 from __future__ import annotations
 
-import importlib
-import sys
 from collections import Counter
 from pathlib import Path
 
@@ -17,20 +15,9 @@ import numpy as np
 import pytest
 
 import mano_core as mc
+from mano_core import synthetic
 from mano_core.naming import JOINT_NAMES, PARENTS
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _generator():
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        return importlib.import_module("make_default_hand")
-    finally:
-        sys.path.pop(0)
-
-
-gen = _generator()
+from mano_core.synthetic import reference, rigging
 
 # The committed file is float64; reruns can differ by BLAS round-off (SVD / eigh / solves),
 # far below this (metres for positions, plain units elsewhere).
@@ -44,8 +31,8 @@ def right() -> mc.HandModel:
 
 @pytest.fixture(scope="module")
 def rebuilt():
-    """The model rebuilt by the generator now, with its printed figures (about 8 s)."""
-    return gen.build()
+    """The model rebuilt by the generator now, with its printed figures (about 5 s)."""
+    return synthetic.build()
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
@@ -216,8 +203,8 @@ def test_weights(right):
     w = right.weights
     assert w.min() >= 0
     np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-12)
-    assert (w > 0).sum(1).max() <= gen.MAX_INFLUENCES
-    assert w[w > 0].min() >= gen.MIN_WEIGHT
+    assert (w > 0).sum(1).max() <= rigging.MAX_INFLUENCES
+    assert w[w > 0].min() >= rigging.MIN_WEIGHT
     # every joint dominates some part of the hand
     assert set(w.argmax(1)) == set(range(16))
     assert np.all(w.max(0) > 0.85)
@@ -241,7 +228,7 @@ def test_regressor(right):
     r, v = right.J_regressor, right.v_template
     np.testing.assert_allclose(r.sum(1), 1.0, atol=1e-12)
     assert r.min() > -1e-9  # non-negative, up to the exact final correction
-    skel = gen.skeleton(gen.mean_params()).joints[0]
+    skel = synthetic.skeleton(synthetic.mean_params()).joints[0]
     np.testing.assert_allclose(r @ v, skel, atol=1e-6)
     for k in range(16):
         support = np.flatnonzero(r[k])
@@ -292,9 +279,9 @@ def test_pose_pca(right):
     mean = right.hands_mean.reshape(15, 3)
     assert np.all(np.linalg.norm(mean, axis=1) < 1.5)
     # ordered by variance on fresh poses from the same distribution
-    sk = gen.skeleton(gen.mean_params())
-    axes = gen.joint_axes(sk.joints[0], sk.tips[0])
-    poses = gen.sample_poses(np.random.default_rng(5), 20000, axes)
+    sk = synthetic.skeleton(synthetic.mean_params())
+    axes = synthetic.joint_axes(sk.joints[0], sk.tips[0])
+    poses = synthetic.sample_poses(np.random.default_rng(5), 20000, axes)
     var = ((poses - right.hands_mean) @ c.T).var(0)
     assert np.all(var[1:] < 1.05 * var[:-1])  # sampling noise ~1 %; some gaps are small
     assert var[:6].sum() / var.sum() > 0.7  # flexion synergies dominate
@@ -308,8 +295,8 @@ def test_pose_pca(right):
 def test_forward_uses_the_weights_and_correctives(right):
     """A flexed index moves only the index (and a little of the palm around its base)."""
     pose = np.zeros(45)
-    sk = gen.skeleton(gen.mean_params())
-    axes = gen.joint_axes(sk.joints[0], sk.tips[0])
+    sk = synthetic.skeleton(synthetic.mean_params())
+    axes = synthetic.joint_axes(sk.joints[0], sk.tips[0])
     pose[0:3] = np.radians(60) * axes[0, 0]
     out = right.forward(None, pose).vertices
     moved = np.linalg.norm(out - right.v_template, axis=1) > 1e-4
@@ -348,10 +335,10 @@ def test_correctives_reduce_the_held_out_error(right, rebuilt):
     """Against the dual-quaternion reference on poses the fit never saw."""
     _, figures = rebuilt
     assert figures["cor_mean"] < 0.3 * figures["lbs_mean"]
-    sk = gen.skeleton(gen.mean_params())
-    axes = gen.joint_axes(sk.joints[0], sk.tips[0])
-    poses = gen.sample_poses(np.random.default_rng(12345), 60, axes)
-    err = gen.corrective_errors(right, poses)
+    sk = synthetic.skeleton(synthetic.mean_params())
+    axes = synthetic.joint_axes(sk.joints[0], sk.tips[0])
+    poses = synthetic.sample_poses(np.random.default_rng(12345), 60, axes)
+    err = synthetic.corrective_errors(right, poses)
     assert err["lbs_mean"] > 1e-4  # the reference really differs from LBS
     assert err["cor_mean"] < 0.3 * err["lbs_mean"]
     assert err["cor_max"] < 0.5 * err["lbs_max"]
@@ -361,10 +348,10 @@ def test_reference_skinning_is_rigid_for_one_bone(right):
     """The dual-quaternion reference moves a vertex bound to one bone by that bone exactly."""
     rng = np.random.default_rng(3)
     poses = rng.normal(0, 0.6, (4, 45))
-    _, a = gen._transforms(right.rest_joints(), poses)  # (4, 16, 3, 4)
+    _, a = reference.pose_transforms(right.rest_joints(), poses)  # (4, 16, 3, 4)
     pts = rng.normal(0, 0.05, (16, 3)) + right.rest_joints()
     onehot = np.eye(16)
-    got = gen.dqs(onehot, a, pts)
+    got = reference.dqs(onehot, a, pts)
     want = np.einsum("bjcd,jd->bjc", a[..., :3], pts) + a[..., 3]
     np.testing.assert_allclose(got, want, atol=1e-12)
     # and with two bones it stays rigid-like: distances to the joint are kept, unlike LBS
@@ -373,8 +360,8 @@ def test_reference_skinning_is_rigid_for_one_bone(right):
     p = right.rest_joints()[2] + np.array([0.0, -0.01, 0.0])
     pose = np.zeros((1, 45))
     pose[0, 3:6] = [0.0, 0.0, 1.5]  # bend index2 hard
-    _, a = gen._transforms(right.rest_joints(), pose)
-    moved = gen.dqs(w, a, p[None])[0, 0]
+    _, a = reference.pose_transforms(right.rest_joints(), pose)
+    moved = reference.dqs(w, a, p[None])[0, 0]
     blend = 0.5 * (a[0, 1] + a[0, 2])  # the LBS transform of that vertex, (3, 4)
     lbs_moved = blend[:, :3] @ p + blend[:, 3]
     j2 = right.rest_joints()[2]
