@@ -53,6 +53,7 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_core.py --mano-size
 	$(VENV)/bin/python scripts/bench_blender.py
 	$(VENV)/bin/python scripts/bench_export.py
+	$(VENV)/bin/python scripts/bench_generator.py
 
 clean:
 	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(NODE_DIR) $(OUT) dist build

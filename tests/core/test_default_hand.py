@@ -320,8 +320,7 @@ def test_left_is_the_exact_mirror(right):
 
 
 def test_generator_reproduces_the_committed_file(right, rebuilt):
-    model, figures = rebuilt
-    assert figures["seconds"] < 60
+    model, _ = rebuilt
     for f in ("parents", "faces", "tip_vertex_ids"):
         assert np.array_equal(getattr(model, f), getattr(right, f)), f
     for f in ("v_template", "shapedirs", "posedirs", "J_regressor", "weights",
