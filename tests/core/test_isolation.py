@@ -11,7 +11,7 @@ FORBIDDEN = ("bpy", "mathutils", "bmesh", "chumpy", "scipy", "torch")
 
 
 def test_import_pulls_in_no_forbidden_module():
-    code = ("import sys, mano_core, mano_core.cli, mano_core.rig; "
+    code = ("import sys, mano_core, mano_core.cli, mano_core.rig, mano_core.synthetic; "
             f"print([m for m in {FORBIDDEN!r} if m in sys.modules])")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
