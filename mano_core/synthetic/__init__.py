@@ -6,8 +6,8 @@ imported by ``import mano_core``: use ``from mano_core import synthetic``.
 
 Stages (one module each):
 
-1. :mod:`.anatomy` — subject parameters (:class:`Params`) and the skeleton they give, from
-   the tables of :mod:`.dimensions`;
+1. :mod:`.anatomy` — a subject's proportions (:class:`SubjectParams`, not to be confused with
+   MANO's :class:`mano_core.HandParams`) and the skeleton they give, from :mod:`.dimensions`;
 2. :mod:`.cage`, :mod:`.topology`, :mod:`.sdf`, :mod:`.mesh` — a quad control cage of palm,
    fingers and thumb, one Catmull-Clark step as a fixed linear map, projection onto an
    implicit surface of blended round cones;
@@ -36,9 +36,9 @@ Public API, e.g. for synthetic scans of subjects that are not the model::
 
 ========================  ======================================================================
 :func:`build`             the bundled model and its figures
-:func:`sample_params`     ``(rng, n)`` -> :class:`Params` of n random subjects
+:func:`sample_params`     ``(rng, n)`` -> :class:`SubjectParams` of n random subjects
 :func:`mean_params`       the template's parameters
-:func:`skeleton`          :class:`Params` -> :class:`Skeleton` (joints (B, 16, 3), limb sizes)
+:func:`skeleton`          SubjectParams -> :class:`Skeleton` (joints (B, 16, 3), limb sizes)
 :func:`make_template`     the mean hand's :class:`Template` (mesh, faces, weights, tips)
 :func:`hand_vertices`     subjects' rest meshes (B, V, 3) in correspondence with the template
 :func:`reference_deform`  rest mesh (V, 3), rest joints (16, 3), poses (B, 45) -> (B, V, 3)
@@ -52,15 +52,15 @@ Public API, e.g. for synthetic scans of subjects that are not the model::
 ========================  ======================================================================
 """
 
+from .anatomy import Skeleton, SubjectParams, mean_params, sample_params, skeleton
 from .assemble import build
 from .correctives import corrective_errors
 from .mesh import Template, hand_vertices, make_template
 from .poses import independent_poses, joint_axes, joint_limits, mesh_joint_axes, sample_poses
 from .reference import bulge_basis, reference_deform
-from .anatomy import Params, Skeleton, mean_params, sample_params, skeleton
 
 __all__ = [
-    "Params", "Skeleton", "Template", "build", "bulge_basis", "corrective_errors",
+    "Skeleton", "SubjectParams", "Template", "build", "bulge_basis", "corrective_errors",
     "hand_vertices", "independent_poses", "joint_axes", "joint_limits", "make_template",
     "mean_params", "mesh_joint_axes", "reference_deform", "sample_params", "sample_poses",
     "skeleton",

@@ -1,7 +1,8 @@
 """Hand parameters of a subject and the skeleton and limb sizes they give.
 
-A subject is six factors around 1 (:class:`Params`); :func:`skeleton` scales the tables of
-:mod:`.dimensions` by them. The mean hand (:func:`mean_params`) is the template.
+A subject's proportions are six factors around 1 (:class:`SubjectParams`); :func:`skeleton`
+scales the tables of :mod:`.dimensions` by them. The mean hand (:func:`mean_params`) is the
+template.
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ from .dimensions import (DIGITS, FINGERS, PALM_HY, PALM_HZ, PALM_U1, THUMB_CMC, 
 
 
 @dataclass(frozen=True)
-class Params:
-    """Hand parameters of B hands, each a factor around 1.
+class SubjectParams:
+    """Proportions of B hands, each a factor around 1 (not MANO's betas or poses).
 
     scale : (B,) float, overall size
     palm_len : (B,) float, palm length
@@ -39,13 +40,13 @@ class Params:
         return self.scale.shape[0]
 
 
-def mean_params(batch: int = 1) -> Params:
+def mean_params(batch: int = 1) -> SubjectParams:
     """The mean hand (every factor 1), ``batch`` times: the template's parameters."""
     one = np.ones(batch)
-    return Params(one, one, one, one, one, np.ones((batch, 5)))
+    return SubjectParams(one, one, one, one, one, np.ones((batch, 5)))
 
 
-def sample_params(rng: np.random.Generator, n: int) -> Params:
+def sample_params(rng: np.random.Generator, n: int) -> SubjectParams:
     """Parameters of ``n`` random subjects.
 
     Factors are ``1 + x`` with ``x`` normal, clipped at 2.5 standard deviations (scale 5 %,
@@ -54,7 +55,8 @@ def sample_params(rng: np.random.Generator, n: int) -> Params:
     then the second), so for even ``n`` the sample mean is exactly the mean hand; an odd ``n``
     drops the last hand of the second half.
 
-    rng : numpy Generator, the only source of randomness; n : int >= 0 -> Params of batch n.
+    rng : numpy Generator, the only source of randomness; n : int >= 0 -> SubjectParams of
+    batch n.
     """
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
@@ -67,11 +69,11 @@ def sample_params(rng: np.random.Generator, n: int) -> Params:
     common = np.clip(rng.standard_normal(h), -2.5, 2.5) * 0.045
     own = np.clip(rng.standard_normal((h, 5)), -2.5, 2.5) * 0.03
     fl = np.concatenate([1 + common[:, None] + own, 1 - common[:, None] - own])
-    p = Params(scale=g(0.05), palm_len=g(0.04), palm_wid=g(0.05), thick=g(0.08),
-               finger_wid=g(0.05), finger_len=fl)
+    p = SubjectParams(scale=g(0.05), palm_len=g(0.04), palm_wid=g(0.05), thick=g(0.08),
+                      finger_wid=g(0.05), finger_len=fl)
     if 2 * h == n:
         return p
-    return Params(*(getattr(p, f.name)[:n] for f in fields(Params)))
+    return SubjectParams(*(getattr(p, f.name)[:n] for f in fields(SubjectParams)))
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,7 @@ class Skeleton:
     s: np.ndarray
 
 
-def skeleton(p: Params) -> Skeleton:
+def skeleton(p: SubjectParams) -> Skeleton:
     """Skeleton and limb sizes of B hands from their parameters.
 
     The tables of :mod:`.dimensions` scaled: lengths along the palm by ``scale * palm_len``,

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dimensions import PALM_U1, PALM_ZC, WRIST, to_mano, unit
 from .anatomy import Skeleton
+from .dimensions import PALM_U1, PALM_ZC, WRIST, to_mano, unit
 
 _HEX = np.radians([240.0, 300.0, 0.0, 60.0, 120.0, 180.0])  # ring angles about a digit axis
 _FINGER_COLS = {2: 0, 3: 2, 1: 4, 0: 6}  # digit -> first palm column (pinky at -z)

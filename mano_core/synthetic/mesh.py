@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .anatomy import Skeleton, mean_params, skeleton
 from .cage import build_cage
 from .dimensions import unit
 from .rigging import skinning_weights, tip_vertices
 from .sdf import project, sdf_grad
-from .anatomy import Skeleton, mean_params, skeleton
 from .topology import Topology, build_topology, triangulate
 
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from .. import lbs
-from ..naming import PARENTS
+from ..naming import NUM_JOINTS, NUM_POSE, PARENTS
 from ..quaternion import quat_from_matrix, quat_multiply
+from ..validate import float_array
 from .dimensions import unit
 from .poses import mesh_joint_axes
 
@@ -119,16 +120,11 @@ def reference_deform(verts: np.ndarray, joints: np.ndarray, poses: np.ndarray, r
     :class:`~.mesh.Template` with the mesh's ``weights`` (V, 16), ``faces`` (F, 3) and
     ``tip_vertex_ids`` (5,); bulge : (V, 15, 3) float, :func:`bulge_basis` of this hand, to
     reuse over calls (computed when None) -> (B, V, 3) float. The zero pose gives ``verts``.
+    Bad shapes, NaN or infinite values raise ``ValueError`` naming the argument.
     """
-    verts = np.asarray(verts, dtype=float)
-    joints = np.asarray(joints, dtype=float)
-    poses = np.asarray(poses, dtype=float)
-    if verts.shape != (len(rig.weights), 3):
-        raise ValueError(f"verts: expected shape ({len(rig.weights)}, 3), got {verts.shape}")
-    if joints.shape != (16, 3):
-        raise ValueError(f"joints: expected shape (16, 3), got {joints.shape}")
-    if poses.ndim != 2 or poses.shape[1] != 45:
-        raise ValueError(f"poses: expected shape (B, 45), got {poses.shape}")
+    verts = float_array("verts", verts, (len(rig.weights), 3))
+    joints = float_array("joints", joints, (NUM_JOINTS, 3))
+    poses = float_array("poses", poses, (None, NUM_POSE))
     if bulge is None:
         bulge = bulge_basis(verts, joints, rig.weights, rig.faces, rig.tip_vertex_ids)
     return _deform(verts, joints, np.asarray(rig.weights), poses, bulge)[0]

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..naming import PARENTS
-from .dimensions import TIP_DIGITS
 from .anatomy import Skeleton
+from .dimensions import TIP_DIGITS
 from .topology import Topology
 
 REG_PATCH = 48  # vertices per joint-regressor row

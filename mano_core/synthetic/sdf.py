@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dimensions import PALM_ZC, WEB, WRIST, to_mano
 from .anatomy import Skeleton
+from .dimensions import PALM_ZC, WEB, WRIST, to_mano
 
 
 def _smin(a: np.ndarray, b: np.ndarray, k) -> np.ndarray:

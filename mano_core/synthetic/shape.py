@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import Template, hand_vertices
+from ..naming import NUM_BETAS
 from .anatomy import sample_params, skeleton
+from .mesh import Template, hand_vertices
 
-NUM_BETAS = 10
 N_POPULATION = 64  # generated hands for the shape PCA (antithetic pairs)
 
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cage import build_cage
 from .anatomy import mean_params, skeleton
+from .cage import build_cage
 
 
 def orient_faces(faces: np.ndarray) -> np.ndarray:

@@ -148,6 +148,8 @@ def test_reference_deform_checks_its_arguments(right):
         syn.reference_deform(v, j[:15], np.zeros((1, 45)), right)
     with pytest.raises(ValueError, match="verts"):
         syn.reference_deform(v[:-1], j, np.zeros((1, 45)), right)
+    with pytest.raises(ValueError, match="poses: contains NaN"):
+        syn.reference_deform(v, j, np.full((1, 45), np.nan), right)
 
 
 # ---------------------------------------------------------------------------- poses
