@@ -1,4 +1,4 @@
-"""Hand parameters of a subject and the skeleton and limb sizes they give.
+"""A subject's proportions and the skeleton and limb sizes they give.
 
 A subject's proportions are six factors around 1 (:class:`SubjectParams`); :func:`skeleton`
 scales the tables of :mod:`.dimensions` by them. The mean hand (:func:`mean_params`) is the
@@ -47,7 +47,7 @@ def mean_params(batch: int = 1) -> SubjectParams:
 
 
 def sample_params(rng: np.random.Generator, n: int) -> SubjectParams:
-    """Parameters of ``n`` random subjects.
+    """Proportions of ``n`` random subjects.
 
     Factors are ``1 + x`` with ``x`` normal, clipped at 2.5 standard deviations (scale 5 %,
     palm length 4 %, palm width 5 %, thickness 8 %, finger width 5 %; digit lengths a common

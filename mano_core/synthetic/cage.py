@@ -49,6 +49,11 @@ class Cage:
         for i in range(n):
             self.faces.append((a[i], a[(i + 1) % n], b[(i + 1) % n], b[i]))
 
+    def cap(self, ring: list[int]) -> None:
+        """Close a hexagonal ring (a digit's end) with two quads."""
+        self.faces.append((ring[0], ring[1], ring[2], ring[3]))
+        self.faces.append((ring[3], ring[4], ring[5], ring[0]))
+
 
 def _ring(cage: Cage, center, axis_z, axis_y, radius, angles, w: dict) -> list[int]:
     """Vertices on a circle: center, axes (B, 3), radius (B,), angles (n,) -> n vertex ids."""
@@ -137,8 +142,7 @@ def build_cage(sk: Skeleton) -> Cage:
             ring = _ring(c, cen, sk.lateral[:, d], ey, grow * rad, _HEX, w)
             c.band(prev, ring)
             prev = ring
-        c.faces.append((prev[0], prev[1], prev[2], prev[3]))
-        c.faces.append((prev[3], prev[4], prev[5], prev[0]))
+        c.cap(prev)
     # thumb from the hexagon left open on the radial palm corner
     base = [rings[1][6], rings[1][7], rings[1][8], rings[2][8], rings[2][7], rings[2][6]]
     bpos = np.stack([c.pos[i] for i in base], 1)  # (B, 6, 3)
@@ -169,7 +173,6 @@ def build_cage(sk: Skeleton) -> Cage:
                 for k in range(6)]
         c.band(prev, ring)
         prev = ring
-    c.faces.append((prev[0], prev[1], prev[2], prev[3]))
-    c.faces.append((prev[3], prev[4], prev[5], prev[0]))
+    c.cap(prev)
     return c
 

@@ -41,12 +41,13 @@ class Template:
 
     @property
     def joints(self) -> np.ndarray:
-        """(16, 3) float, the mean hand's rest joints."""
+        """(16, 3) float, the mean hand's rest joints (the bundled model's ``rest_joints()``
+        agree to 1e-6 m)."""
         return self.skeleton.joints[0]
 
 
 def make_template() -> Template:
-    """Build the template from scratch (about half a second)."""
+    """Build the template from scratch (under a second)."""
     topo = build_topology()
     sk = skeleton(mean_params())
     verts = template_vertices(topo, sk)[0]
