@@ -27,7 +27,7 @@ $(VENV_TORCH)/.stamp: pyproject.toml
 	touch $@
 
 $(NODE_DIR)/.stamp:
-	npm install --silent --no-audit --no-fund --prefix $(NODE_DIR) gltf-validator@2.0.0-dev.3.10
+	npm install --silent --no-audit --no-fund --prefix $(NODE_DIR) gltf-validator@2.0.0-dev.3.10 three@0.187.0
 	touch $@
 
 venv: $(VENV)/.stamp
