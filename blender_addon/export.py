@@ -58,8 +58,10 @@ def export_hand(armature_obj, filepath, preset: str | ExportPreset = "GLTF_WEB",
         raise ExportError(f"folder {path.parent} does not exist")
     overrides = {}
     ad = arm.animation_data
-    if not p.is_gltf and (ad is None or ad.action is None):
+    animated = ad is not None and ad.action is not None
+    if not p.is_gltf and not animated:
         overrides["bake_anim"] = False  # else the scene's whole frame range is baked
+
     if all_influences is not None:
         if not p.is_gltf:
             raise ExportError("all_influences applies to glTF presets only")

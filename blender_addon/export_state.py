@@ -79,7 +79,9 @@ class ExportState:
         except BaseException:
             self.__exit__(None, None, None)
             raise
-        scene.frame_set(scene.frame_current)  # re-evaluate drivers that were muted
+        # stand on the rest frame when animated (frame_set, since frame_current is clamped to
+        # the range); else re-evaluate the current frame for the drivers that were muted
+        scene.frame_set(REST_FRAME if self.saved_range is not None else scene.frame_current)
         return self
 
     def _unmute_correctives(self) -> None:
@@ -125,7 +127,6 @@ class ExportState:
         action.use_frame_range = True
         action.frame_start, action.frame_end = 0.0, end - start
         scene.frame_start, scene.frame_end = 0, int(round(end - start))
-        scene.frame_current = REST_FRAME
 
     def _bake_shape(self):
         """Move every shape key (and the mesh) by the current beta offset; returns what to restore."""

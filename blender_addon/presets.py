@@ -71,7 +71,7 @@ class GltfOptions:
     export_frame_step: int = 1
     export_optimize_animation_size: bool = False
     export_anim_slide_to_zero: bool = False
-    export_current_frame: bool = False
+    export_current_frame: bool = True  # nodes and default weights from the frame exported from
 
 
 @dataclass(frozen=True)

@@ -81,7 +81,6 @@ const report = {
     indexed: mesh.geometry.index !== null,
     bones: mesh.skeleton.bones.map((b) => b.name),
     morphTargets: mesh.morphTargetDictionary ? Object.keys(mesh.morphTargetDictionary).length : 0,
-    initialWeights: (mesh.morphTargetInfluences || []).slice(0, 10),
   },
   clips: clips.map((c) => ({ name: c.name, duration: c.duration })),
   rest: skinnedPositions(mesh),
