@@ -40,6 +40,7 @@ demo: venv
 
 # Every tier: core under numpy 2.x, smplx compatibility, then core, Blender and export tests
 # under the bpy wheel (numpy 1.26).
+test: export MANO_HANDS_FULL_TEST = 1
 test: venv venv-np2 venv-torch node
 	$(VENV_NP2)/bin/python -m pytest -q tests/core
 	$(VENV_TORCH)/bin/python -m pytest -q tests/compat

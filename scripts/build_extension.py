@@ -51,26 +51,38 @@ def _imports_itself_absolutely(source: str) -> bool:
     return False
 
 
+class BuildError(RuntimeError):
+    """The extension cannot be built from this tree; the message says why."""
+
+
+#: Sub-packages of mano_core Blender never uses (numpy-only tools and optional tiers).
+NOT_BUNDLED = ("synthetic", "scan", "dataset")
+
+
+def _bundled(p: Path) -> bool:
+    return p.relative_to(CORE).parts[0] not in NOT_BUNDLED
+
+
 def check_core_imports() -> None:
     """The bundled copy lives at ``<extension>.mano_core``: it must import itself relatively."""
     bad = [str(p.relative_to(ROOT)) for p in _files(CORE, (".py",))
-           if _imports_itself_absolutely(p.read_text(encoding="utf-8"))]
+           if _bundled(p) and _imports_itself_absolutely(p.read_text(encoding="utf-8"))]
     if bad:
-        raise SystemExit(f"mano_core must use relative imports to be bundled; absolute in: {bad}")
+        raise BuildError(f"mano_core must use relative imports to be bundled; absolute in: {bad}")
 
 
 def build(out_dir: str | Path) -> Path:
     """Write the extension zip into ``out_dir`` and return its path."""
     check_core_imports()
     if not (CORE / "data" / "default_right.npz").is_file():
-        raise SystemExit("mano_core/data/default_right.npz is missing (the bundled hand)")
+        raise BuildError("mano_core/data/default_right.npz is missing (the bundled hand)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"mano_hands-{manifest_version()}.zip"
     tmp = path.with_name(path.name + ".tmp")
     entries = [(p, p.relative_to(ADDON).as_posix()) for p in _files(ADDON, (".py", ".toml"))]
     entries += [(p, "mano_core/" + p.relative_to(CORE).as_posix())
-                for p in _files(CORE, (".py", ".npz"))]
+                for p in _files(CORE, (".py", ".npz")) if _bundled(p)]
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         for src, name in entries:
             info = zipfile.ZipInfo(name, _STAMP)
@@ -111,7 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output directory")
     ap.add_argument("--no-validate", action="store_true", help="skip Blender's validator")
     args = ap.parse_args(argv)
-    path = build(args.out)
+    try:
+        path = build(args.out)
+    except BuildError as e:
+        print(f"build_extension: error: {e}", file=sys.stderr)
+        return 2
     print(f"wrote {path} ({path.stat().st_size} bytes)")
     if not args.no_validate:
         tool = find_blender_ext()

@@ -45,3 +45,41 @@ def set_pose_independently(arm, side, hand_pose, global_orient, transl):
 def random_params(rng, beta_scale=1.0, pose_scale=0.5):
     return (rng.normal(size=10) * beta_scale, rng.normal(size=45) * pose_scale,
             rng.normal(size=3) * 0.8, rng.normal(size=3) * 0.05)
+
+
+class RecordingLayout:
+    """A stand-in for ``bpy.types.UILayout`` that records what a ``draw()`` asks for.
+
+    Every call lands in the shared ``log`` as ``(method, args, kwargs, returned)``; ``operator``
+    returns a namespace whose attributes the draw code sets (the operator's properties).
+    """
+
+    def __init__(self, log: list | None = None):
+        self.log = [] if log is None else log
+
+    def _record(self, method, args, kwargs, returned=None):
+        self.log.append((method, args, kwargs, returned))
+        return returned
+
+    def box(self):
+        return self._record("box", (), {}, RecordingLayout(self.log))
+
+    def row(self, **kwargs):
+        return self._record("row", (), kwargs, RecordingLayout(self.log))
+
+    def column(self, **kwargs):
+        return self._record("column", (), kwargs, RecordingLayout(self.log))
+
+    def label(self, **kwargs):
+        self._record("label", (), kwargs)
+
+    def prop(self, data, prop, **kwargs):
+        self._record("prop", (data, prop), kwargs)
+
+    def operator(self, idname, **kwargs):
+        import types
+
+        return self._record("operator", (idname,), kwargs, types.SimpleNamespace())
+
+    def calls(self, method):
+        return [entry for entry in self.log if entry[0] == method]

@@ -6,7 +6,7 @@ import pytest
 import mano_core as mc
 from bl_helpers import evaluated_vertices, hand_objects, random_params, set_pose_independently
 
-TOL = 1e-5  # metres
+TOL = 1e-6  # metres: measured ~1e-7 m
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ def test_zip_contents(extension_zip):
     assert {"blender_manifest.toml", "__init__.py", "export.py", "mano_core/__init__.py",
             "mano_core/rig.py", "mano_core/data/default_right.npz"} <= names
     assert not any("__pycache__" in n for n in names)
+    assert not any(n.startswith("mano_core/synthetic/") for n in names)  # not used in Blender
 
 
 def test_installed_extension_uses_bundled_core(blender, addon):

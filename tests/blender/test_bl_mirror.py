@@ -6,7 +6,7 @@ import pytest
 import mano_core as mc
 from bl_helpers import evaluated_vertices, hand_objects, random_params
 
-TOL = 1e-5
+TOL = 1e-6  # metres: measured ~1e-7 m
 M = np.diag([-1.0, 1.0, 1.0])
 
 

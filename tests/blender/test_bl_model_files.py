@@ -9,7 +9,7 @@ import mano_core as mc
 from blender_synth import make_model
 from bl_helpers import datablock_counts, evaluated_vertices, hand_objects, random_params
 
-TOL = 1e-5
+TOL = 1e-6  # metres: measured ~1e-7 m
 
 
 def _check_exact(bpy, side, model, seed):

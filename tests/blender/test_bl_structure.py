@@ -71,7 +71,7 @@ def test_drivers_are_simple_expressions_and_run_without_python(clean_scene):
         betas, hp, go, tr = random_params(np.random.default_rng(21), pose_scale=0.8)
         bpy.ops.mano.set_pose(hand_pose=hp.reshape(15, 3), global_orient=go, transl=tr)
         ref = mc.default_model("right").forward(None, hp, go, tr).vertices
-        assert np.abs(evaluated_vertices(bpy, mesh_obj) - ref).max() <= 1e-5
+        assert np.abs(evaluated_vertices(bpy, mesh_obj) - ref).max() <= 1e-6
         # drivers produce values outside [0, 1] (no clamping F-curve)
         vals = np.array([k.value for k in mesh_obj.data.shape_keys.key_blocks[11:]])
         assert vals.min() < -0.1 and np.abs(vals).max() <= 2.0
@@ -133,9 +133,9 @@ def test_hand_at_cursor_and_preferences_model(clean_scene, addon, tmp_path):
     bpy.ops.mano.set_pose(hand_pose=hp.reshape(15, 3))
     ref = left.forward(None, hp).vertices
     local = evaluated_vertices(bpy, mesh_obj)
-    assert np.abs(local - ref).max() <= 1e-5
+    assert np.abs(local - ref).max() <= 1e-6
     world = local @ np.array(mesh_obj.matrix_world)[:3, :3].T + np.array(mesh_obj.matrix_world)[:3, 3]
-    assert np.abs(world - (ref + [0.5, -0.2, 1.0])).max() <= 1e-5
+    assert np.abs(world - (ref + [0.5, -0.2, 1.0])).max() <= 1e-6
 
 
 def test_panel_is_in_the_sidebar(blender):
@@ -183,6 +183,6 @@ def test_saved_file_reopened_without_python_autorun(clean_scene, tmp_path):
                 hp, go, tr = mc.mirror_pose(hp), mc.mirror_pose(go), tr * [-1, 1, 1]
             bpy.ops.mano.set_pose(hand_pose=hp.reshape(15, 3), global_orient=go, transl=tr)
             ref = mc.default_model(side).forward(b32, hp, go, tr).vertices
-            assert np.abs(evaluated_vertices(bpy, mesh_obj) - ref).max() <= 1e-5
+            assert np.abs(evaluated_vertices(bpy, mesh_obj) - ref).max() <= 1e-6
     finally:
         prefs.use_scripts_auto_execute = old

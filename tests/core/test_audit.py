@@ -7,29 +7,62 @@ import mano_core as mc
 from synth import make_model
 
 
+def left_by_hand(right):
+    """The left hand of the seed's Sec. 1 written out element by element in the test (not
+    ``mc.mirror``): x negated in template and shape blend shapes; each pose blend shape
+    P[v, a, 9k + 3i + j] times m_a m_i m_j with m = (-1, 1, 1); faces re-wound; PCA per joint
+    (x kept, y and z negated)."""
+    m = (-1.0, 1.0, 1.0)
+    pd = np.array(right.posedirs)
+    for a in range(3):
+        for f in range(135):
+            i, j = divmod(f % 9, 3)
+            pd[:, a, f] *= m[a] * m[i] * m[j]
+    aa = np.array([1.0, -1.0, -1.0] * 15)
+    return mc.HandModel(
+        v_template=np.array(right.v_template) * m, shapedirs=np.array(right.shapedirs) * np.array(m)[:, None],
+        posedirs=pd, J_regressor=right.J_regressor, weights=right.weights, parents=right.parents,
+        faces=np.array(right.faces)[:, ::-1], hands_components=np.array(right.hands_components) * aa,
+        hands_mean=np.array(right.hands_mean) * aa, side="left")
+
+
 def defective_left(right):
     """Like the official MANO_LEFT.pkl: shapedirs not mirrored in x (smplx issue 48)."""
-    good = mc.mirror(right)
+    good = left_by_hand(right)
     sd = np.array(good.shapedirs)
     sd[:, 0, :] *= -1
     return good.replace(shapedirs=sd)
 
 
-def test_mirror_audits_clean(model):
-    rep = mc.audit(mc.mirror(model), model)
+def test_left_built_by_hand_audits_clean(model):
+    rep = mc.audit(left_by_hand(model), model)
     assert rep.ok, rep.text()
     assert "left == mirror(right)" in rep.text()
 
 
+def test_one_wrong_pose_sign_is_caught(model):
+    left = left_by_hand(model)
+    pd = np.array(left.posedirs)
+    pd[:, 1, 9 * 4 + 1] *= -1  # one feature of one joint, y output: an unmirrored block entry
+    rep = mc.audit(left.replace(posedirs=pd), model)
+    assert rep.bad_fields() == ["posedirs"]
+
+
 def test_detects_the_shapedirs_defect(model):
-    rep = mc.audit(defective_left(model), model)
+    bad = defective_left(model)
+    rep = mc.audit(bad, model)
     assert not rep.ok
     assert rep.bad_fields() == ["shapedirs"]
     note = {f.field: f.note for f in rep.fields}["shapedirs"]
     assert "x-components not mirrored" in note and "MANO_LEFT" in note
     fixed = rep.fixed()
     assert mc.audit(fixed, model).ok
-    np.testing.assert_array_equal(fixed.shapedirs, mc.mirror(model).shapedirs)
+    # the fix negates exactly the x-components of the defective file and keeps all else
+    want = np.array(bad.shapedirs)
+    want[:, 0, :] *= -1
+    np.testing.assert_array_equal(fixed.shapedirs, want)
+    for f in ("v_template", "posedirs", "faces", "hands_components", "weights"):
+        np.testing.assert_array_equal(getattr(fixed, f), getattr(bad, f))
 
 
 def test_faces_in_other_order_are_fine_but_unreversed_winding_is_not(model):

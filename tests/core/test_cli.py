@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import mano_core as mc
+from environments import require
 from synth import make_model
 from test_audit import defective_left
 
@@ -114,6 +115,6 @@ def test_hostile_file_gives_clean_error(tmp_path):
 
 def test_console_script_is_installed(right_file):
     exe = pathlib.Path(sys.executable).with_name("mano-hands")
-    assert exe.exists(), "the mano-hands console script is missing (pip install -e .)"
+    require(exe.exists(), f"no mano-hands console script beside {sys.executable} (pip install -e .)")
     r = subprocess.run([str(exe), "info", str(right_file)], capture_output=True, text=True)
     assert r.returncode == 0 and "side:        right" in r.stdout

@@ -81,6 +81,27 @@ def test_threads_share_a_model(model, rng):
     assert errors == []
 
 
+def test_threads_share_a_model_on_batches(model, rng):
+    """Batches of 64 (kept per-thread chunk buffers) and 100 (a chunk and a remainder) in
+    4 threads at once give exactly the single-threaded results."""
+    batches = [random_params(rng, b) for b in (64, 100, 64, 100)]
+    expected = [model.forward(**p).vertices for p in batches]
+    errors = []
+
+    def work(offset):
+        for it in range(40):
+            i = (it + offset) % len(batches)
+            if not np.array_equal(model.forward(**batches[i]).vertices, expected[i]):
+                errors.append(i)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+
+
 def test_model_pickles_and_copies_after_use(model, rng):
     p = random_params(rng, 2)
     before = model.forward(**p).vertices

@@ -70,13 +70,41 @@ def test_batch_larger_than_chunk(model, rng):
         np.testing.assert_allclose(out.vertices[b], one.vertices, atol=1e-14)
 
 
+#: forward in float32 against float64: measured up to 4e-8 m on these models.
+F32_TOL = 2e-7
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("b", [None, 1, 2, 64, 65, 150])
+@pytest.mark.parametrize("angle", [0.0, 1e-20, 1e-12, 1e-6, 1e-3])
+def test_zero_and_tiny_rotations(model, dtype, b, angle):
+    """Exactly zero and tiny joint rotations (default global_orient=None too), single and
+    batched, in both dtypes: finite and equal to the reference (float32 once gave NaN here)."""
+    m = model.astype(dtype)
+    rng = np.random.default_rng(int(angle * 1e3) + (b or 0))
+    n = 1 if b is None else b
+    direction = rng.normal(size=(n, 45))
+    pose = angle * direction / np.linalg.norm(direction.reshape(n, 15, 3), axis=2).repeat(3, 1)
+    orient = None if angle == 0.0 else pose[:, :3]
+    betas = rng.normal(size=(n, 10))
+    out = m.forward(betas[0] if b is None else betas, pose[0] if b is None else pose,
+                    None if orient is None else (orient[0] if b is None else orient))
+    v = out.vertices if b is not None else out.vertices[None]
+    assert v.dtype == dtype and np.isfinite(v).all()
+    tol = 1e-12 if dtype == np.float64 else F32_TOL
+    for i in sorted({0, n // 2, n - 1}):
+        want, _ = ref.forward(m, betas[i], pose[i], np.zeros(3) if orient is None else orient[i],
+                              np.zeros(3))
+        np.testing.assert_allclose(v[i], want, rtol=0, atol=tol)
+
+
 def test_float32(model, rng):
     m32 = model.astype(np.float32)
     assert m32.v_template.dtype == np.float32 and m32.posedirs.dtype == np.float32
     p = random_params(rng, 5)
     out32 = m32.forward(**p)
     assert out32.vertices.dtype == np.float32
-    np.testing.assert_allclose(out32.vertices, model.forward(**p).vertices, atol=2e-6)
+    np.testing.assert_allclose(out32.vertices, model.forward(**p).vertices, atol=F32_TOL)
 
 
 def test_keypoints(model, rng):

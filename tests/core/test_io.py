@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import mano_core as mc
+from environments import require
 import py2pickle
 from synth import make_model
 
@@ -126,7 +127,7 @@ def _other_numpy_python():
     root = pathlib.Path(__file__).resolve().parents[2]
     name = ".venv" if np.__version__.startswith("2.") else ".venv-np2"
     py = root / name / "bin" / "python"
-    assert py.exists(), f"{py} missing: run `make test`, which builds both environments"
+    require(py.exists(), f"{py} missing (the venv with the other numpy major version)")
     return py
 
 

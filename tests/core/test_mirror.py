@@ -11,10 +11,11 @@ from synth import make_model
 M = np.diag([-1.0, 1.0, 1.0])
 
 
-@settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), scale=st.floats(0.0, 3.0), batch=st.integers(1, 4))
-def test_left_reproduces_mirrored_right(seed, scale, batch):
-    right = make_model(seed % 7)
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), scale=st.floats(0.0, 3.0), batch=st.integers(1, 4),
+       dtype=st.sampled_from([np.float32, np.float64]))
+def test_left_reproduces_mirrored_right(seed, scale, batch, dtype):
+    right = make_model(seed % 7, dtype=dtype)
     left = mc.mirror(right)
     rng = np.random.default_rng(seed)
     betas = rng.normal(size=(batch, 10))
@@ -23,8 +24,10 @@ def test_left_reproduces_mirrored_right(seed, scale, batch):
     transl = rng.normal(scale=0.2, size=(batch, 3))
     r = right.forward(betas, pose, orient, transl)
     l = left.forward(betas, mc.mirror_pose(pose), mc.mirror_pose(orient), transl * [-1, 1, 1])
-    np.testing.assert_allclose(l.vertices, r.vertices @ M, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(l.joints, r.joints @ M, rtol=0, atol=1e-14)
+    assert l.vertices.dtype == dtype and np.isfinite(l.vertices).all()
+    tol = 1e-14 if dtype == np.float64 else 1e-6
+    np.testing.assert_allclose(l.vertices, r.vertices @ M, rtol=0, atol=tol)
+    np.testing.assert_allclose(l.joints, r.joints @ M, rtol=0, atol=tol)
 
 
 @settings(max_examples=15, deadline=None)

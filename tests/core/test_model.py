@@ -69,19 +69,23 @@ def test_rest_joints_and_shaped_vertices(rng):
     assert m.rest_joints(np.stack([b, b])).shape == (2, 16, 3)
 
 
+def _pruned_row(row, k, floor):
+    """Reference pruning of one weight row, in plain Python: the k largest, those >= floor
+    (at least the largest), rescaled to sum to 1."""
+    order = sorted(range(len(row)), key=lambda j: -row[j])
+    keep = [j for j in order[:k] if row[j] >= floor] or [order[0]]
+    total = sum(row[j] for j in keep)
+    return [row[j] / total if j in keep else 0.0 for j in range(len(row))]
+
+
 def test_prune_weights(rng):
     m = make_model(2)  # dense Dirichlet weights
     p = mc.prune_weights(m, max_influences=4, min_weight=1e-3)
-    nnz = (p.weights > 0).sum(1)
-    assert nnz.max() <= 4 and nnz.min() >= 1
-    assert p.weights[p.weights > 0].min() >= 1e-3 / 1.0
-    np.testing.assert_allclose(p.weights.sum(1), 1.0, atol=1e-12)
-    # the kept weights are each vertex's largest, scaled by one factor per row
-    top = np.sort(m.weights, axis=1)[:, ::-1][:, :4]
-    kept = np.sort(p.weights, axis=1)[:, ::-1][:, :4]
-    ratio = kept[:, 0] / top[:, 0]
-    np.testing.assert_allclose(kept, top * ratio[:, None] * (kept > 0), atol=1e-12)
-    assert mc.mirror(p).weights is not None and np.array_equal(mc.mirror(p).weights, p.weights)
+    want = np.array([_pruned_row(list(r), 4, 1e-3) for r in np.asarray(m.weights)])
+    np.testing.assert_allclose(p.weights, want, rtol=0, atol=1e-15)
+    assert (np.count_nonzero(m.weights, axis=1) > 4).all()  # the input really is dense
+    assert np.count_nonzero(p.weights, axis=1).max() <= 4
+    np.testing.assert_array_equal(p.v_template, m.v_template)  # only the weights change
     for bad_k, bad_min in ((0, 0.0), (17, 0.0), (4, 0.3)):
         with pytest.raises(ValueError):
             mc.prune_weights(m, bad_k, bad_min)

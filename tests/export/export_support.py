@@ -15,8 +15,11 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 VALIDATOR_SCRIPT = HERE / "validate_gltf.mjs"
 VALIDATOR_DIR = ROOT / ".node" / "node_modules" / "gltf-validator"
-#: The fidelity bound of issue 5 (metres).
-TOL = 5e-5
+#: Fidelity bound of exported files read back (metres): measured errors are about 1e-7 m.
+TOL = 1e-6
+#: Only glTF with MANO-like dense weights loses more: the exporter drops influences <= 1e-4
+#: (measured 3.5e-5 m with all influences kept).
+DENSE_TOL = 5e-5
 SIDES = ("right", "left")
 FBX_PRESETS = ("FBX_UNITY", "FBX_UNREAL")
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import mano_core as mc
-from export_support import (SIDES, TOL, build_hand, canonical_triangles, issues_text,
+from export_support import (DENSE_TOL, SIDES, TOL, build_hand, canonical_triangles, issues_text,
                             run_validator)
 from gltf_eval import GltfAsset, gltf_to_blender
 from mano_core import naming
@@ -148,5 +148,5 @@ def test_dense_weights_need_all_influences(clean_scene, addon, tmp_path, motion)
                      - ref).max()
     print(f"dense weights: glTF 4 influences {errs[False]:.2e} m, all influences "
           f"{errs[True]:.2e} m; FBX {err_fbx:.2e} m")
-    assert errs[True] <= TOL < errs[False]
+    assert errs[True] <= DENSE_TOL < errs[False]
     assert err_fbx <= 1e-6

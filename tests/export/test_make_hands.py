@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import mano_core as mc
-from export_support import ROOT, SIDES, TOL, issues_text, make_motion, run_validator
+from export_support import DENSE_TOL, ROOT, SIDES, TOL, issues_text, make_motion, run_validator
 from fbx_readback import import_fbx
 from gltf_eval import GltfAsset, gltf_to_blender
 from synth_hand import synthetic_hand
@@ -136,7 +136,7 @@ def test_dense_model_file_left_only(tmp_path, poses_file):
     err = max(np.abs(gltf_to_blender(a.evaluate(k / FPS)) - ref[k]).max()
               for k in range(len(ref)))
     print(f"make_hands dense model, left glb: max error {err:.2e} m")
-    assert err <= TOL
+    assert err <= DENSE_TOL
 
 
 def _bad_poses(tmp_path, kind):

@@ -8,13 +8,17 @@ import numpy as np
 import pytest
 
 import mano_core as mc
+from environments import require
 from export_support import SIDES, build_hand
 from mano_core import naming
 from threejs_client import load_in_threejs, three_installed
 
-pytestmark = [pytest.mark.blender,
-              pytest.mark.skipif(not three_installed(), reason="three.js not installed "
-                                 "(make node installs it into .node)")]
+pytestmark = pytest.mark.blender
+
+
+@pytest.fixture(autouse=True)
+def _three():
+    require(three_installed(), "three.js is not installed in .node (make node installs it)")
 
 #: File units -> metres: FBX_UNREAL writes centimetres (its root Null scales by 100).
 UNIT = {"GLTF_WEB": 1.0, "FBX_UNITY": 1.0, "FBX_UNREAL": 0.01}
