@@ -6,8 +6,16 @@ VENV_NP2 := .venv-np2
 VENV_TORCH := .venv-torch
 NODE_DIR := .node
 OUT ?= out
+# Blender version matrix: the LTS wheels (Python 3.11, numpy 1.26) and the newest (Python 3.13).
+VENV_BPY42 := .venv-bpy42
+VENV_BPY45 := .venv-bpy45
+VENV_BPY53 := .venv-bpy53
+PY313 ?= $(firstword $(foreach p,python3.13 $(wildcard $(HOME)/.pyenv/versions/3.13*/bin/python3.13),\
+           $(shell $(p) -c 'import sys' >/dev/null 2>&1 && echo $(p))))
+BLENDER_TIERS := tests/blender tests/export
 
-.PHONY: demo test venv venv-np2 venv-torch node extension bench clean
+.PHONY: demo test test-blender-versions venv venv-np2 venv-torch venv-bpy42 venv-bpy45 \
+        venv-bpy53 node extension bench clean
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -26,6 +34,21 @@ $(VENV_TORCH)/.stamp: pyproject.toml
 	$(VENV_TORCH)/bin/pip install -qq --no-deps 'smplx==0.1.28'
 	touch $@
 
+$(VENV_BPY42)/.stamp: pyproject.toml
+	$(PY) -m venv $(VENV_BPY42)
+	$(VENV_BPY42)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==4.2.23' -e '.[dev]'
+	touch $@
+
+$(VENV_BPY45)/.stamp: pyproject.toml
+	$(PY) -m venv $(VENV_BPY45)
+	$(VENV_BPY45)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==4.5.17' -e '.[dev]'
+	touch $@
+
+$(VENV_BPY53)/.stamp: pyproject.toml
+	$(PY313) -m venv $(VENV_BPY53)
+	$(VENV_BPY53)/bin/pip install -qq 'numpy>=2.2' 'bpy==5.3.1' -e '.[dev]'
+	touch $@
+
 $(NODE_DIR)/.stamp:
 	npm install --silent --no-audit --no-fund --prefix $(NODE_DIR) gltf-validator@2.0.0-dev.3.10 three@0.187.0
 	touch $@
@@ -33,6 +56,9 @@ $(NODE_DIR)/.stamp:
 venv: $(VENV)/.stamp
 venv-np2: $(VENV_NP2)/.stamp
 venv-torch: $(VENV_TORCH)/.stamp
+venv-bpy42: $(VENV_BPY42)/.stamp
+venv-bpy45: $(VENV_BPY45)/.stamp
+venv-bpy53: $(VENV_BPY53)/.stamp
 node: $(NODE_DIR)/.stamp
 
 demo: venv
@@ -46,6 +72,19 @@ test: venv venv-np2 venv-torch node
 	$(VENV_TORCH)/bin/python -m pytest -q tests/compat
 	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export
 
+# The Blender and export tiers under every supported Blender: 4.2 LTS, 4.5 LTS, 5.0 (pinned)
+# and the newest wheel, which needs Python 3.13 (that row is skipped, saying so, without it).
+test-blender-versions: export MANO_HANDS_FULL_TEST = 1
+test-blender-versions: venv venv-bpy42 venv-bpy45 node
+	$(VENV_BPY42)/bin/python -m pytest -q $(BLENDER_TIERS)
+	$(VENV_BPY45)/bin/python -m pytest -q $(BLENDER_TIERS)
+	$(VENV)/bin/python -m pytest -q $(BLENDER_TIERS)
+	@if [ -n "$(PY313)" ]; then \
+	  $(MAKE) --no-print-directory venv-bpy53 && $(VENV_BPY53)/bin/python -m pytest -q $(BLENDER_TIERS); \
+	else \
+	  echo "test-blender-versions: SKIPPED bpy 5.3.1 (the newest): it needs Python 3.13, not found"; \
+	fi
+
 extension: venv
 	$(VENV)/bin/python scripts/build_extension.py --out dist
 
@@ -57,4 +96,5 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_generator.py
 
 clean:
-	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(NODE_DIR) $(OUT) dist build
+	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(VENV_BPY42) $(VENV_BPY45) $(VENV_BPY53) $(NODE_DIR) \
+	  $(OUT) dist build

@@ -122,8 +122,11 @@ def main(argv=None) -> int:
         print("ERROR: the evaluated mesh did not follow the pose")
         return 1
     return 0
-    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    _status = main()
+    sys.path.insert(0, str(ROOT))
+    from blender_addon.process import exit_process  # bpy wheels can crash at teardown
+
+    exit_process(_status)

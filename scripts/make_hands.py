@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -360,20 +359,8 @@ def main(argv: list[str] | None = None) -> int:
             addon.unregister()
 
 
-def exit_process(status: int) -> None:
-    """End the process with ``status``.
-
-    The bpy wheels 4.2 and 4.5 can crash (segfault, status 139) or hang at interpreter exit after
-    an export or while classes are registered, even when everything succeeded, so outside a
-    Blender binary the script flushes its output and leaves with ``os._exit``, skipping that
-    teardown. Inside Blender, Blender itself ends the process.
-    """
-    if IN_BLENDER:
-        sys.exit(status)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
-
-
 if __name__ == "__main__":
-    exit_process(main())
+    _status = main()  # puts the repository on sys.path
+    from blender_addon.process import exit_process  # bpy wheels can crash at teardown
+
+    exit_process(_status)

@@ -90,3 +90,21 @@ def clean_scene(blender):
     if bpy.context.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
     bpy.context.scene.cursor.location = (0.0, 0.0, 0.0)
+
+
+_exit_status = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _exit_status["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """After everything else (summary printed, cache written): a session that imported bpy
+    ends with ``os._exit``, since the 4.2 and 4.5 wheels crash or hang at interpreter exit
+    (see ``blender_addon.process``); the status is pytest's own."""
+    if "bpy" in sys.modules and "status" in _exit_status:
+        from blender_addon.process import exit_process
+
+        exit_process(_exit_status["status"])

@@ -94,7 +94,7 @@ def test_pca_pose(clean_scene, models):
     _, mesh_obj = hand_objects(bpy, "right")
     model = models["right"]
     c = np.random.default_rng(6).normal(size=6)
-    assert bpy.ops.mano.set_pose(pca=" ".join(map(repr, c))) == {"FINISHED"}
+    assert bpy.ops.mano.set_pose(pca=" ".join(f"{float(x)!r}" for x in c)) == {"FINISHED"}
     ref = model.forward(None, model.pose_from_pca(c)).vertices
     assert np.abs(evaluated_vertices(bpy, mesh_obj) - ref).max() <= TOL
 
@@ -105,7 +105,7 @@ def test_48_values_and_get_pose_roundtrip(clean_scene, addon, models):
     arm, mesh_obj = hand_objects(bpy, "right")
     rng = np.random.default_rng(7)
     full = rng.normal(size=48) * 0.5
-    assert bpy.ops.mano.set_pose(values=",".join(map(repr, full)),
+    assert bpy.ops.mano.set_pose(values=",".join(f"{float(x)!r}" for x in full),
                                  transl=(0.01, 0.02, 0.03)) == {"FINISHED"}
     hp, go, tr = addon.hand.get_pose(arm)
     assert np.allclose(mc.lbs.rodrigues(hp.reshape(15, 3)),
