@@ -21,7 +21,7 @@ PROP_COMPONENTS = "mano_hands_components"  # 45 x 45 pose PCA basis (rows)
 PROP_MEAN = "mano_hands_mean"  # (45,)
 PROP_MODEL = "mano_model"  # model name / source
 
-BETA_RANGE = 10.0  # Blender's hard cap of shape-key sliders
+BETA_RANGE = naming.MAX_ABS_BETA  # Blender's hard cap of shape-key sliders
 CORRECTIVE_RANGE = 2.0  # entries of Q - I lie in [-2, 2]
 
 

@@ -38,6 +38,7 @@ NUM_JOINTS = len(JOINT_NAMES)  # 16: the wrist and 3 per digit
 NUM_POSE = 3 * (NUM_JOINTS - 1)  # 45 axis-angle numbers of joints 1..15 (hand_pose)
 NUM_POSE_FEATURES = 9 * (NUM_JOINTS - 1)  # 135 pose-corrective features, (R_k - I) of joints 1..15
 NUM_BETAS = 10  # shape components of MANO (and of the bundled hand)
+MAX_ABS_BETA = 10.0  # Blender caps shape-key sliders (the betas of a rigged hand) at +-10
 NUM_KEYPOINTS = len(KEYPOINT_NAMES)  # 21
 
 

@@ -4,7 +4,7 @@
 
 Runs the ``make demo`` command (rest pose) and the same with a random poses file of
 ``--frames`` frames, each ``--runs`` times in a fresh process, into a temporary folder, and
-prints the best and median wall time of each. Issue 5 asks for at most 5 s (rest pose).
+prints the best and median wall time of each. The target is at most 5 s for both hands at rest (`make demo`).
 """
 
 from __future__ import annotations

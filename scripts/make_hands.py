@@ -44,9 +44,10 @@ REPO = Path(__file__).resolve().parents[1]
 IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` does not
 MIN_BLENDER = (4, 2, 0)
 FORMATS = ("glb", "fbx", "blend")
-NUM_BETAS = 10
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+from mano_core.naming import MAX_ABS_BETA as MAX_BETA, NUM_BETAS  # noqa: E402  (numpy only)
 MAX_FRAMES = 100_000
-MAX_BETA = 10.0
 DEFAULT_FPS = 24.0
 
 log = logging.getLogger("make_hands")

@@ -1,4 +1,4 @@
-"""The bundled synthetic right hand (issue 3), asserted on the committed file.
+"""The bundled synthetic right hand, asserted on the committed file.
 
 Covers the MANO layout and frame, the surface (one connected, manifold, outward-wound sheet
 open only at the wrist), size, skinning weights, joint regressor, shape and pose spaces,

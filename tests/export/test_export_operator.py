@@ -97,21 +97,14 @@ def test_static_fbx_has_no_animation(clean_scene, addon, tmp_path):
     assert len(s["limb_names"]) == 16 and len(s["shape_names"]) == 145
 
 
-def test_presets_are_plain_data_with_documented_conventions(addon):
-    ex = addon.presets
-    assert list(ex.PRESETS) == ["GLTF_WEB", "FBX_UNITY", "FBX_UNREAL"]
-    for p in ex.PRESETS.values():
-        kw = p.kwargs()
-        assert kw["use_selection"] is True
-        if p.is_gltf:
-            assert kw["export_yup"] and kw["export_armature_object_remove"]
-            assert not kw["export_leaf_bone"] and kw["export_influence_nb"] == 4
-        else:
-            assert kw["add_leaf_bones"] is False and kw["bake_anim"] is True
-        for word in ("+Y up", "root"):
-            assert word.lower() in p.description.lower(), (p.id, word)
-    with pytest.raises(ValueError, match="unknown"):
-        ex.GLTF_WEB.kwargs(no_such_option=1)
+def test_every_preset_is_accepted_by_this_blenders_exporters(addon):
+    """The presets' option names exist in the running Blender's exporters (4.2 .. 5.x)."""
+    import bpy
+
+    for p in addon.presets.PRESETS.values():
+        op = bpy.ops.export_scene.gltf if p.is_gltf else bpy.ops.export_scene.fbx
+        known = set(op.get_rna_type().properties.keys())
+        assert set(p.kwargs()) <= known, (p.id, sorted(set(p.kwargs()) - known))
 
 
 def test_placed_hand_exports_in_its_model_frame(clean_scene, addon, tmp_path, motion):
