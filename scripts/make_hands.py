@@ -44,9 +44,6 @@ REPO = Path(__file__).resolve().parents[1]
 IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` does not
 MIN_BLENDER = (4, 2, 0)
 FORMATS = ("glb", "fbx", "blend")
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))
-from mano_core.naming import MAX_ABS_BETA as MAX_BETA, NUM_BETAS  # noqa: E402  (numpy only)
 MAX_FRAMES = 100_000
 DEFAULT_FPS = 24.0
 
@@ -101,6 +98,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from mano_core.naming import NUM_BETAS
+
     p = _Parser(prog="make_hands.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--model", default="", metavar="PATH",
                    help="MANO model file (.pkl or .npz); default: the bundled hand")
@@ -130,6 +129,8 @@ def _finite_array(name: str, value, shape: tuple) -> "np.ndarray":
 def _parse_betas(values: list[str]):
     import numpy as np
 
+    from mano_core.naming import NUM_BETAS
+
     if len(values) != NUM_BETAS:
         raise InputError(f"--betas: expected {NUM_BETAS} numbers, got {len(values)}")
     try:
@@ -144,6 +145,8 @@ def load_poses(path: str) -> tuple["np.ndarray", Motion]:
     import zipfile
 
     import numpy as np
+
+    from mano_core.naming import NUM_BETAS
 
     p = Path(path)
     if not p.is_file():
@@ -178,6 +181,7 @@ def validate(args: argparse.Namespace) -> Plan:
     import numpy as np
 
     import mano_core as mc
+    from mano_core.naming import MAX_ABS_BETA as MAX_BETA, NUM_BETAS
 
     formats = tuple(dict.fromkeys(f.strip().lower() for f in args.formats.split(",") if f.strip()))
     bad = [f for f in formats if f not in FORMATS]
