@@ -62,44 +62,36 @@ def test_non_finite_input_in_a_later_chunk(model, rng):
         model.forward(**p)
 
 
-def test_threads_share_a_model(model, rng):
-    params = [{k: v[0] for k, v in random_params(rng, 1).items()} for _ in range(8)]
-    expected = [model.forward(**p).vertices for p in params]
+def _same_results_in_threads(model, param_sets, iterations, threads=4) -> list:
+    """Indices of ``param_sets`` whose forward differed from the single-threaded result when
+    ``threads`` threads evaluated them in turn, ``iterations`` times each."""
+    expected = [model.forward(**p).vertices for p in param_sets]
     errors = []
 
     def work(offset):
-        for it in range(200):
-            i = (it + offset) % len(params)
-            if not np.array_equal(model.forward(**params[i]).vertices, expected[i]):
+        for it in range(iterations):
+            i = (it + offset) % len(param_sets)
+            if not np.array_equal(model.forward(**param_sets[i]).vertices, expected[i]):
                 errors.append(i)
 
-    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
-    for t in threads:
+    pool = [threading.Thread(target=work, args=(k,)) for k in range(threads)]
+    for t in pool:
         t.start()
-    for t in threads:
+    for t in pool:
         t.join()
-    assert errors == []
+    return errors
+
+
+def test_threads_share_a_model(model, rng):
+    """Single hands: the per-thread one-hand buffers."""
+    params = [{k: v[0] for k, v in random_params(rng, 1).items()} for _ in range(8)]
+    assert _same_results_in_threads(model, params, 200) == []
 
 
 def test_threads_share_a_model_on_batches(model, rng):
-    """Batches of 64 (kept per-thread chunk buffers) and 100 (a chunk and a remainder) in
-    4 threads at once give exactly the single-threaded results."""
+    """Batches of 64 (kept per-thread chunk buffers) and 100 (a chunk and a remainder)."""
     batches = [random_params(rng, b) for b in (64, 100, 64, 100)]
-    expected = [model.forward(**p).vertices for p in batches]
-    errors = []
-
-    def work(offset):
-        for it in range(40):
-            i = (it + offset) % len(batches)
-            if not np.array_equal(model.forward(**batches[i]).vertices, expected[i]):
-                errors.append(i)
-
-    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    assert errors == []
+    assert _same_results_in_threads(model, batches, 40) == []
 
 
 def test_model_pickles_and_copies_after_use(model, rng):
