@@ -11,7 +11,7 @@ OUT ?= out
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev]'
+	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev,dataset]'
 	touch $@
 
 $(VENV_NP2)/.stamp: pyproject.toml
@@ -43,7 +43,7 @@ demo: venv
 test: venv venv-np2 venv-torch node
 	$(VENV_NP2)/bin/python -m pytest -q tests/core
 	$(VENV_TORCH)/bin/python -m pytest -q tests/compat
-	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export
+	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export tests/dataset
 
 extension: venv
 	$(VENV)/bin/python scripts/build_extension.py --out dist
@@ -53,6 +53,7 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_core.py --mano-size
 	$(VENV)/bin/python scripts/bench_blender.py
 	$(VENV)/bin/python scripts/bench_export.py
+	$(VENV)/bin/python scripts/bench_dataset.py
 	$(VENV)/bin/python scripts/bench_generator.py
 
 clean:

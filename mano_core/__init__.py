@@ -20,9 +20,22 @@ from .weights import prune_weights
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """``read_dataset`` on first use (the ``dataset`` extra), so ``import mano_core`` stays numpy-only."""
+    if name == "read_dataset":
+        from .dataset._extra import require
+
+        require("pyarrow")
+        require("PIL")
+        from .dataset.reader import read_dataset
+
+        return read_dataset
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 __all__ = [
     "AuditReport", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "HandParams",
     "M", "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
-    "mirror_points", "mirror_pose", "naming", "prune_weights", "read_params_file", "save",
-    "side_from_skeleton", "write_params_file", "__version__",
+    "mirror_points", "mirror_pose", "naming", "prune_weights", "read_dataset", "read_params_file",
+    "save", "side_from_skeleton", "write_params_file", "__version__",
 ]

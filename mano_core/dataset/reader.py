@@ -42,32 +42,34 @@ class DatasetReader:
             index = table.column("index").to_numpy()
             if not np.array_equal(index, np.arange(start, stop)):
                 raise ValueError(f"{path}: holds samples {index[:1]}..., expected {start}..{stop - 1}")
-            yield from self._samples(table)
+            yield from sample_dicts(table, self.sides, self.rendered)
 
-    def _samples(self, table) -> Iterator[dict]:
-        K = shards.column_array(table, "K")
-        ext = shards.column_array(table, "extrinsics")
-        hands = {s: shards.hand_labels_from_table(table, s) for s in self.sides}
-        images = {name: table.column(name).to_pylist() for name in ("image", "depth", "mask")
-                  if self.rendered}
-        index = table.column("index").to_numpy()
-        for r in range(len(table)):
-            sample = {
-                "index": int(index[r]),
-                "params": {s: {p: getattr(h, p)[r] for p in _PARAMS} for s, h in hands.items()},
-                "K": K[r], "extrinsics": ext[r],
-                "keypoints_3d": {s: h.keypoints_3d[r] for s, h in hands.items()},
-                "keypoints_2d": {s: h.keypoints_2d[r] for s, h in hands.items()},
-                "visible": {s: h.in_frame[r] for s, h in hands.items()},
-                "boxes": {s: h.box[r] for s, h in hands.items()},
-            }
-            if all(h.vertices is not None for h in hands.values()):
-                sample["vertices"] = {s: h.vertices[r] for s, h in hands.items()}
-            if self.rendered:
-                sample["image"] = shards.decode_png(images["image"][r])
-                sample["depth"] = shards.decode_depth(images["depth"][r])
-                sample["mask"] = shards.decode_png(images["mask"][r])
-            yield sample
+
+def sample_dicts(table, sides: tuple[str, ...], rendered: bool) -> Iterator[dict]:
+    """The samples of a shard table as :func:`read_dataset` gives them."""
+    K = shards.column_array(table, "K")
+    ext = shards.column_array(table, "extrinsics")
+    hands = {s: shards.hand_labels_from_table(table, s) for s in sides}
+    images = {name: table.column(name).to_pylist() for name in ("image", "depth", "mask")
+              if rendered}
+    index = table.column("index").to_numpy()
+    for r in range(len(table)):
+        sample = {
+            "index": int(index[r]),
+            "params": {s: {p: getattr(h, p)[r] for p in _PARAMS} for s, h in hands.items()},
+            "K": K[r], "extrinsics": ext[r],
+            "keypoints_3d": {s: h.keypoints_3d[r] for s, h in hands.items()},
+            "keypoints_2d": {s: h.keypoints_2d[r] for s, h in hands.items()},
+            "visible": {s: h.in_frame[r] for s, h in hands.items()},
+            "boxes": {s: h.box[r] for s, h in hands.items()},
+        }
+        if all(h.vertices is not None for h in hands.values()):
+            sample["vertices"] = {s: h.vertices[r] for s, h in hands.items()}
+        if rendered:
+            sample["image"] = shards.decode_png(images["image"][r])
+            sample["depth"] = shards.decode_depth(images["depth"][r])
+            sample["mask"] = shards.decode_png(images["mask"][r])
+        yield sample
 
 
 def read_dataset(path: str | os.PathLike) -> DatasetReader:
