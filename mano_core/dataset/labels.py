@@ -28,7 +28,6 @@ BLOCK = 64
 GROUP = 16 * BLOCK
 #: Slack of the visibility test beyond each keypoint's depth under the skin, metres.
 VISIBILITY_SLACK = 0.004
-_TIP_PARENTS = (15, 3, 6, 12, 9)  # distal joint of the thumb, index, middle, ring, pinky
 
 
 @dataclass(frozen=True)
@@ -95,12 +94,12 @@ def keypoint_model(model):
 def depth_tolerances(model) -> np.ndarray:
     """(21,) metres: how far in front of each keypoint the visible surface may lie.
 
-    1.5 times the keypoint's distance to the nearest rest vertex (its depth under the skin;
-    for a tip, that of the finger's last joint) plus :data:`VISIBILITY_SLACK`.
+    A joint: 1.5 times its distance to the nearest rest vertex (its depth under the skin) plus
+    :data:`VISIBILITY_SLACK`; a tip (a vertex on the skin): twice the slack.
     """
     joints = model.rest_joints()
     d = np.linalg.norm(model.v_template[None] - joints[:, None], axis=2).min(1)
-    return 1.5 * np.concatenate([d, d[list(_TIP_PARENTS)]]) + VISIBILITY_SLACK
+    return np.concatenate([1.5 * d + VISIBILITY_SLACK, np.full(5, 2 * VISIBILITY_SLACK)])
 
 
 class LabelMaker:

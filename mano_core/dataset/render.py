@@ -65,6 +65,17 @@ def blender_camera_matrix(extrinsics: np.ndarray) -> np.ndarray:
     return np.linalg.inv(extrinsics) @ np.diag([1.0, -1.0, -1.0, 1.0])
 
 
+def _clear_scene(bpy) -> None:
+    """Remove every object and the data this module makes (one session per process)."""
+    if bpy.context.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.armatures, bpy.data.materials,
+                 bpy.data.cameras, bpy.data.lights, bpy.data.worlds, bpy.data.node_groups,
+                 bpy.data.actions):
+        for idb in list(coll):
+            coll.remove(idb)
+
+
 class RenderSession:
     """A Blender scene with the hands of ``models`` ({side: HandModel}) that renders samples.
 
@@ -75,7 +86,7 @@ class RenderSession:
     def __init__(self, models: dict, resolution: int, samples: int, threads: int = 0) -> None:
         bpy = self.bpy = import_bpy()
         addon = self.addon = import_addon()
-        bpy.ops.wm.read_factory_settings(use_empty=True)
+        _clear_scene(bpy)
         self.sides = tuple(s for s in SIDES if s in models)
         self.res = int(resolution)
         self.tmp = Path(tempfile.mkdtemp(prefix="mano_render_"))
@@ -102,8 +113,9 @@ class RenderSession:
             ob = bpy.data.objects.new(f"light{i}", light)
             scene.collection.objects.link(ob)
             self.lights.append(ob)
-        world = bpy.data.worlds.new("world")
-        world.use_nodes = True
+        world = bpy.data.worlds.new("world")  # node-based, like every new world since 5.0
+        if world.node_tree is None:
+            world.use_nodes = True
         scene.world = world
         self.background = world.node_tree.nodes["Background"]
         self._settings(samples, threads)
@@ -112,7 +124,8 @@ class RenderSession:
     # ------------------------------------------------------------------ set-up
     def _skin_material(self, mesh_obj, name):
         mat = self.bpy.data.materials.new(name)
-        mat.use_nodes = True
+        if mat.node_tree is None:  # Blender before 5.0
+            mat.use_nodes = True
         bsdf = mat.node_tree.nodes["Principled BSDF"]
         bsdf.inputs["Roughness"].default_value = 0.55
         mesh_obj.data.materials.clear()
