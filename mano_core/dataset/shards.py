@@ -91,8 +91,9 @@ def labels_table(lab: Labels, visible: dict, images: dict | None = None):
 def write_shard(path: Path, table) -> None:
     """Write a shard atomically (temporary file beside it, renamed when complete)."""
     with atomic_target(path) as tmp:
-        pq.write_table(table, tmp, compression="zstd", compression_level=1,
-                       row_group_size=max(1, min(table.num_rows, 4096)))
+        # no dictionary pages: they cost 3x the time of the rest of the write for float labels
+        pq.write_table(table, tmp, compression="zstd", compression_level=1, use_dictionary=False,
+                       write_statistics=["index"], row_group_size=max(1, min(table.num_rows, 4096)))
 
 
 def hand_labels_from_table(table, side: str) -> HandLabels:
