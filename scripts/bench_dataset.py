@@ -13,6 +13,7 @@ Figures vary on a shared machine.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -53,9 +54,15 @@ def mesh_only(args) -> None:
     print(f"mesh-only, 1 process:            {one:9.0f} samples/s")
     with tempfile.TemporaryDirectory(dir=args.tmp) as d:
         t = time.perf_counter()
-        with ProcessPoolExecutor(2, initializer=_init, initargs=(st, d)) as pool:
+        # like Ray's workers: one BLAS thread each, fresh (spawned) interpreters
+        env = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+        os.environ.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(2, mp_context=ctx, initializer=_init, initargs=(st, d)) as pool:
             list(pool.map(_shard, range(n_shards)))
         pool_rate = st["n"] / (time.perf_counter() - t)
+        for k, v in env.items():
+            os.environ.pop(k) if v is None else os.environ.update({k: v})
     print(f"mesh-only, 2 processes (no Ray): {pool_rate:9.0f} samples/s  [>= 30000]")
     import ray
 
