@@ -205,8 +205,8 @@ def manifest(settings: dict, command: list[str] | None, done: int) -> dict:
 
 
 def prepare_output(out: str | os.PathLike, settings: dict, *, resume: bool,
-                   command: list[str] | None = None) -> set[int]:
-    """Check ``out`` and write its manifest; returns the shards already finished.
+                   command: list[str] | None = None, write: bool = True) -> set[int]:
+    """Check ``out`` and (with ``write``) write its manifest; returns the shards already finished.
 
     A folder holding a manifest is refused unless ``resume`` and its settings are the same;
     a non-empty folder without one is refused. Nothing is written before the checks pass.
@@ -233,6 +233,8 @@ def prepare_output(out: str | os.PathLike, settings: dict, *, resume: bool,
         done = shards.finished_shards(out)
     elif out.is_dir() and any(out.iterdir()):
         raise SettingsError(f"--out: {out} is not empty and holds no dataset manifest")
+    if not write:
+        return done
     out.mkdir(parents=True, exist_ok=True)
     for tmp in shards.stale_temporaries(out):
         tmp.unlink()
@@ -249,9 +251,7 @@ def run(settings: dict, out: str | os.PathLike, *, workers: int | None = None,
     session as it is; else starts one (local, or ``address``) and shuts it down at the end.
     """
     ray = _ray()
-    done = prepare_output(out, settings, resume=resume, command=command)
-    ranges = shards.shard_ranges(settings["n"], settings["shard_size"])
-    todo = [k for k, _, _ in ranges if k not in done]
+    prepare_output(out, settings, resume=resume, write=False)  # refuse before Ray starts
     started = not ray.is_initialized()
     if started:
         kwargs = dict(include_dashboard=False, logging_level="ERROR", log_to_driver=False)
@@ -261,6 +261,9 @@ def run(settings: dict, out: str | os.PathLike, *, workers: int | None = None,
             ray.init(num_cpus=workers or os.cpu_count(), **kwargs)
     t0 = time.perf_counter()
     try:
+        done = prepare_output(out, settings, resume=resume, command=command)
+        ranges = shards.shard_ranges(settings["n"], settings["shard_size"])
+        todo = [k for k, _, _ in ranges if k not in done]
         count = _schedule(ray, settings, str(out), todo, ranges, workers, progress)
     finally:
         if started:
