@@ -69,6 +69,9 @@ def cmd_dataset(a) -> int:
                           resume=a.resume, progress=not a.quiet, command=command)
     except run.SettingsError as e:
         raise UsageError(str(e)) from None
+    except RuntimeError as e:  # a shard failed every retry; finished shards stay for --resume
+        print(f"mano-hands: error: {e}", file=sys.stderr)
+        return 1
     rate = summary["samples"] / summary["seconds"] if summary["seconds"] > 0 else 0.0
     print(f"wrote {summary['samples']} samples in {summary['shards']} shards to {a.out} "
           f"({summary['skipped_shards']} shards already done; {summary['seconds']:.1f} s, "

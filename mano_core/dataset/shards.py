@@ -100,6 +100,7 @@ def hand_labels_from_table(table, side: str) -> HandLabels:
     """Arrays of one side's columns (the inverse of :func:`labels_table`, without images)."""
     names = [c for c in HAND_COLUMNS if f"{side}_{c}" in table.column_names]
     got = {c: column_array(table, f"{side}_{c}") for c in names}
+    # the stored visibility takes the place of in_frame (it is in_frame when not rendered)
     return HandLabels(got["betas"], got["hand_pose"], got["global_orient"], got["transl"],
                       got["keypoints_3d"], got["keypoints_2d"], got["visible"], got["box"],
                       got.get("vertices"))
