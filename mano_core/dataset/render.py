@@ -15,6 +15,7 @@ place (no scene rebuild per image).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
 import sys
@@ -57,6 +58,15 @@ def import_addon():
     return pkg
 
 
+def _addon_model(addon, model):
+    """``model`` as the add-on's own ``HandModel`` (an installed extension bundles its own copy
+    of mano_core, whose class is not this one)."""
+    cls = addon.builder.mc.HandModel
+    if isinstance(model, cls):
+        return model
+    return cls(**{f.name: getattr(model, f.name) for f in dataclasses.fields(model)})
+
+
 def blender_camera_matrix(extrinsics: np.ndarray) -> np.ndarray:
     """Blender camera object's world matrix (4, 4) for OpenCV extrinsics (world -> camera).
 
@@ -92,7 +102,8 @@ class RenderSession:
         self.tmp = Path(tempfile.mkdtemp(prefix="mano_render_"))
         ctx = bpy.context
         scene = self.scene = ctx.scene
-        arms = addon.builder.build_hands(ctx, [models[s] for s in self.sides])
+        arms = addon.builder.build_hands(ctx, [_addon_model(addon, models[s])
+                                               for s in self.sides])
         self.arms = dict(zip(self.sides, arms))
         self.materials = {}
         for side, arm in self.arms.items():
