@@ -74,8 +74,8 @@ def mesh_only(args) -> None:
     finally:
         ray.shutdown()
     print(f"mesh-only, local Ray, 2 workers: {ray_rate:9.0f} samples/s  "
-          f"({100 * (pool_rate - ray_rate) / pool_rate:+.1f} % slower than without Ray; "
-          f"[<= 15 %]; worker start-up included in both)")
+          f"({ray_rate / pool_rate:.2f}x the rate without Ray [>= 0.85x]; worker start-up "
+          f"included in both)")
 
 
 def renders(args) -> None:

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -45,9 +44,10 @@ REPO = Path(__file__).resolve().parents[1]
 IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` does not
 MIN_BLENDER = (4, 2, 0)
 FORMATS = ("glb", "fbx", "blend")
-NUM_BETAS = 10
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+from mano_core.naming import MAX_ABS_BETA as MAX_BETA, NUM_BETAS  # noqa: E402  (numpy only)
 MAX_FRAMES = 100_000
-MAX_BETA = 10.0
 DEFAULT_FPS = 24.0
 
 log = logging.getLogger("make_hands")
@@ -360,20 +360,8 @@ def main(argv: list[str] | None = None) -> int:
             addon.unregister()
 
 
-def exit_process(status: int) -> None:
-    """End the process with ``status``.
-
-    The bpy wheels 4.2 and 4.5 can crash (segfault, status 139) or hang at interpreter exit after
-    an export or while classes are registered, even when everything succeeded, so outside a
-    Blender binary the script flushes its output and leaves with ``os._exit``, skipping that
-    teardown. Inside Blender, Blender itself ends the process.
-    """
-    if IN_BLENDER:
-        sys.exit(status)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
-
-
 if __name__ == "__main__":
-    exit_process(main())
+    _status = main()  # puts the repository on sys.path
+    from blender_addon.process import exit_process  # bpy wheels can crash at teardown
+
+    exit_process(_status)
