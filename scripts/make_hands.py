@@ -10,12 +10,16 @@ Arguments
 --model PATH     MANO model (.pkl or .npz); default: the bundled synthetic hand.
 --hands SIDE     right | left | both (default both).
 --betas B*10     ten shape coefficients in [-10, 10] (default zeros, or the poses file's
-                 betas; giving both is an error).
+                 betas; given with --poses they replace the file's betas, which is logged).
 --poses FILE     .npz of one hand's MANO parameters (mano_core.read_params_file): betas
                  (10,), hand_pose (T, 45), global_orient (T, 3), transl (T, 3), side (default
-                 right); they become frames 1..T, and the other hand performs the mirror
-                 image of the same motion.
+                 right); they become Blender frames 1..T (in the files: frame k at time
+                 (k - 1) / fps, the first at 0), and the other hand performs the mirror image
+                 of the same motion.
 --max-frames N   refuse --poses files of more than N frames (default 10000, ~80 s of export).
+--fps N          frame rate of the motion (default 24).
+--bake-shape     write the shaped hand (betas) as the rest mesh and skeleton in every format,
+--no-bake-shape  or in none; default: the presets' (FBX yes, glTF no).
 --formats LIST   comma-separated glb, fbx, blend (default glb,fbx).
 --out DIR        output folder (default out), created if missing.
 
@@ -32,9 +36,7 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,9 +46,8 @@ REPO = Path(__file__).resolve().parents[1]
 IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` does not
 MIN_BLENDER = (4, 2, 0)
 FORMATS = ("glb", "fbx", "blend")
-NUM_BETAS = 10
 MAX_FRAMES = 10_000  # exporting takes ~8 ms per frame: ~80 s (100,000 frames took 13 minutes)
-MAX_BETA = 10.0
+DEFAULT_FPS = 24.0
 
 log = logging.getLogger("make_hands")
 
@@ -82,6 +83,8 @@ class Plan:
     formats: tuple[str, ...]
     out_dir: Path
     dense_weights: bool = False  # more than 4 skin influences per vertex
+    fps: float = DEFAULT_FPS
+    bake_shape: bool | None = None  # None: each preset's default
 
 
 def _script_argv(argv: list[str]) -> list[str]:
@@ -97,6 +100,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from mano_core.naming import NUM_BETAS
+
     p = _Parser(prog="make_hands.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--model", default="", metavar="PATH",
                    help="MANO model file (.pkl or .npz); default: the bundled hand")
@@ -105,6 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"{NUM_BETAS} shape coefficients")
     p.add_argument("--poses", default=None, metavar="FILE.npz",
                    help="one hand's MANO parameters: betas, hand_pose, global_orient, transl")
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS,
+                   help=f"frame rate of the motion (default {DEFAULT_FPS:g})")
+    p.add_argument("--bake-shape", action=argparse.BooleanOptionalAction, default=None,
+                   help="write the shaped hand as the rest pose (default: FBX yes, glTF no)")
     p.add_argument("--formats", default="glb,fbx", help="comma-separated: glb, fbx, blend")
     p.add_argument("--out", default="out", metavar="DIR", help="output folder")
     p.add_argument("--max-frames", type=int, default=MAX_FRAMES, metavar="N",
@@ -113,22 +122,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _finite_array(name: str, value, shape: tuple) -> "np.ndarray":
-    import numpy as np
+    from mano_core.validate import float_array
 
     try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: not numeric") from None
-    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-        want = "(" + ", ".join("T" if s is None else str(s) for s in shape) + ")"
-        raise InputError(f"{name}: expected shape {want}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: contains NaN or infinite values")
-    return a
+        return float_array(name, value, shape)
+    except ValueError as e:
+        raise InputError(str(e)) from None
 
 
 def _parse_betas(values: list[str]):
     import numpy as np
+
+    from mano_core.naming import NUM_BETAS
 
     if len(values) != NUM_BETAS:
         raise InputError(f"--betas: expected {NUM_BETAS} numbers, got {len(values)}")
@@ -145,6 +150,7 @@ def load_poses(path: str, max_frames: int = MAX_FRAMES) -> tuple["np.ndarray", M
     import numpy as np
 
     import mano_core as mc
+    from mano_core.naming import NUM_BETAS
     from mano_core.params import MAX_FRAMES as FILE_MAX_FRAMES
 
     if not Path(path).is_file():
@@ -171,6 +177,7 @@ def validate(args: argparse.Namespace) -> Plan:
 
     import mano_core as mc
     from mano_core.fileio import check_output_dir
+    from mano_core.naming import MAX_ABS_BETA as MAX_BETA, NUM_BETAS
 
     formats = tuple(dict.fromkeys(f.strip().lower() for f in args.formats.split(",") if f.strip()))
     bad = [f for f in formats if f not in FORMATS]
@@ -196,7 +203,7 @@ def validate(args: argparse.Namespace) -> Plan:
         betas, motion = load_poses(args.poses, args.max_frames)
     if args.betas is not None:
         if motion is not None:
-            raise InputError("--betas and --poses both give betas; use one of them")
+            log.info("--betas replace the betas of the poses file")
         betas = _parse_betas(args.betas)
     if betas is None:
         betas = np.zeros(NUM_BETAS)
@@ -207,10 +214,12 @@ def validate(args: argparse.Namespace) -> Plan:
         out = check_output_dir(args.out)
     except OSError as e:  # a file on the way, or not writable
         raise InputError(f"--out: {e}") from None
+    if not (np.isfinite(args.fps) and 1.0 <= args.fps <= 1000.0):
+        raise InputError(f"--fps: expected a frame rate in 1..1000, got {args.fps:g}")
     sides = ("right", "left") if args.hands == "both" else (args.hands,)
     dense = bool(np.max(np.count_nonzero(model.weights, axis=1)) > 4)
     return Plan(str(Path(args.model).resolve()) if args.model else "", sides, betas, motion,
-                formats, out, dense)
+                formats, out, dense, float(args.fps), args.bake_shape)
 
 
 def output_paths(plan: Plan) -> dict[tuple[str, str], Path]:
@@ -235,15 +244,22 @@ def _check_blender() -> None:
 
 
 def _enable_addon():
-    """The add-on package: an enabled installed copy, else registered from this source tree."""
+    """The add-on package and whether this script registered it: an enabled installed copy,
+    else the source tree's, registered here (and unregistered by :func:`main`)."""
     import importlib
 
     for name, mod in list(sys.modules.items()):
         if name.startswith("bl_ext.") and name.endswith(".mano_hands") and hasattr(mod, "export"):
-            return mod
+            return mod, False
     addon = importlib.import_module("blender_addon")
     addon.register()
-    return addon
+    return addon, True
+
+
+def _set_fps(scene, fps: float) -> None:
+    """Scene frame rate ``fps`` as Blender stores it: an integer ``fps`` over ``fps_base``."""
+    whole = max(1, round(fps))
+    scene.render.fps, scene.render.fps_base = whole, whole / fps
 
 
 def _clear_scene() -> None:
@@ -259,32 +275,23 @@ def _save_blend(path: Path) -> None:
     """Save the scene as ``path`` through a temporary file in the same folder."""
     import bpy
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".blend")
-    os.close(fd)
-    os.remove(tmp)  # an existing file would make Blender write a .blend1 backup
-    try:
-        res = bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, check_existing=False)
+    from mano_core.fileio import atomic_target
+
+    with atomic_target(path) as tmp:  # a fresh name: Blender writes no .blend1 backup
+        res = bpy.ops.wm.save_as_mainfile(filepath=str(tmp), copy=True, check_existing=False)
         if "FINISHED" not in res:
             raise RuntimeError(f"saving {path.name} failed ({res})")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    finally:
-        for leftover in (tmp, tmp + "1"):
-            if os.path.exists(leftover):
-                os.remove(leftover)
 
 
-def run(plan: Plan) -> int:
+def run(plan: Plan, addon) -> int:
     import bpy
 
     import mano_core as mc
 
-    addon = _enable_addon()
     log.info("Blender %s, add-on %s (%.2f s)", bpy.app.version_string, addon.__name__,
              time.perf_counter() - _T0)
     _clear_scene()
+    _set_fps(bpy.context.scene, plan.fps)
     hands = {}
     for side in plan.sides:
         t = time.perf_counter()
@@ -299,7 +306,7 @@ def run(plan: Plan) -> int:
             if side == "left":  # the mirror image of the right hand's motion
                 pose, orient = mc.mirror_pose(pose), mc.mirror_pose(orient)
                 transl = mc.mirror_points(transl)
-            addon.export.keyframe_motion(arm, pose, orient, transl, frame_start=1)
+            addon.keyframes.keyframe_motion(arm, pose, orient, transl, frame_start=1)
         hands[side] = arm
         log.info("built %s (%.2f s)%s", arm.name, time.perf_counter() - t,
                  f", keyed frames 1..{plan.motion.num_frames}" if plan.motion else "")
@@ -313,9 +320,10 @@ def run(plan: Plan) -> int:
         if fmt == "blend":
             _save_blend(path)
         elif fmt == "glb":
-            addon.export.export_hand(hands[side], path, "GLTF_WEB", all_influences=all_influences)
+            addon.export.export_hand(hands[side], path, "GLTF_WEB", all_influences=all_influences,
+                                     bake_shape=plan.bake_shape)
         else:
-            addon.export.export_hand(hands[side], path, "FBX_UNITY")
+            addon.export.export_hand(hands[side], path, "FBX_UNITY", bake_shape=plan.bake_shape)
         log.info("wrote %s (%d bytes, %.2f s)", path, path.stat().st_size,
                  time.perf_counter() - t)
     log.info("done in %.2f s since the script started", time.perf_counter() - _T0)
@@ -342,14 +350,21 @@ def main(argv: list[str] | None = None) -> int:
     log.info("model %s, hands %s, betas %s, %s, formats %s -> %s",
              plan.model_path or "bundled", "+".join(plan.sides),
              "zeros" if not plan.betas.any() else "given",
-             f"{plan.motion.num_frames} frames" if plan.motion else "rest pose",
-             ",".join(plan.formats), plan.out_dir)
+             f"{plan.motion.num_frames} frames at {plan.fps:g} fps" if plan.motion
+             else "rest pose", ",".join(plan.formats), plan.out_dir)
+    addon, registered = _enable_addon()
     try:
-        return run(plan)
+        return run(plan, addon)
     except Exception as e:  # noqa: BLE001 - report any export failure as one clear line
         log.error("export failed: %s: %s", type(e).__name__, e)
         return 1
+    finally:
+        if registered:
+            addon.unregister()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    _status = main()  # puts the repository on sys.path
+    from blender_addon.process import exit_process  # bpy wheels can crash at teardown
+
+    exit_process(_status)

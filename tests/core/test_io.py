@@ -15,6 +15,7 @@ import pytest
 
 import hostile
 import mano_core as mc
+from environments import require
 import py2pickle
 from mano_core.formats.arrays import npz_members, read_npz
 from mano_core.formats.pickle_scan import scan_pickle
@@ -125,7 +126,7 @@ def _other_numpy_python():
     root = pathlib.Path(__file__).resolve().parents[2]
     name = ".venv" if np.__version__.startswith("2.") else ".venv-np2"
     py = root / name / "bin" / "python"
-    assert py.exists(), f"{py} missing: run `make test`, which builds both environments"
+    require(py.exists(), f"{py} missing (the venv with the other numpy major version)")
     return py
 
 
