@@ -16,7 +16,7 @@ Arguments
                  right); they become Blender frames 1..T (in the files: frame k at time
                  (k - 1) / fps, the first at 0), and the other hand performs the mirror image
                  of the same motion.
---max-frames N   refuse --poses files of more than N frames (default 10000, ~80 s of export).
+--max-frames N   refuse --poses files of more than N frames (default 10000, ~2 min of export).
 --fps N          frame rate of the motion (default 24).
 --bake-shape     write the shaped hand (betas) as the rest mesh and skeleton in every format,
 --no-bake-shape  or in none; default: the presets' (FBX yes, glTF no).
@@ -46,7 +46,7 @@ REPO = Path(__file__).resolve().parents[1]
 IN_BLENDER = "bpy" in sys.modules  # Blender preloads bpy; `python script.py` does not
 MIN_BLENDER = (4, 2, 0)
 FORMATS = ("glb", "fbx", "blend")
-MAX_FRAMES = 10_000  # exporting takes ~8 ms per frame: ~80 s (100,000 frames took 13 minutes)
+MAX_FRAMES = 10_000  # both hands to glb+fbx take ~12 ms a frame: ~2 min (100,000: over 13 min)
 DEFAULT_FPS = 24.0
 
 log = logging.getLogger("make_hands")
