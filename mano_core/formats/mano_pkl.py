@@ -49,8 +49,8 @@ def read(data: bytes, source: str) -> tuple[dict, dict]:
     for key in ("side", "name"):
         if key in obj:
             if not isinstance(obj[key], str) or len(obj[key]) > 1000:
-                raise ModelFormatError(f"{key}: expected a short string, got "
-                                       f"{type(obj[key]).__name__}")
+                raise ModelFormatError(f"{key}: expected a string of at most 1000 characters, "
+                                       f"got {type(obj[key]).__name__}")
             fields[key] = obj[key]
     if "tip_vertex_ids" in obj:
         fields["tip_vertex_ids"] = _array(obj, "tip_vertex_ids")
