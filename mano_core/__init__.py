@@ -11,18 +11,18 @@ Quick use::
 from . import lbs, naming
 from .audit import AuditReport, FieldReport, audit
 from .default import DEFAULT_RIGHT_PATH, default_model
-from .errors import ModelFormatError, SideWarning
+from .errors import ConventionWarning, ModelFormatError, SideWarning
 from .formats import load, save, side_from_skeleton
 from .mirror import M, mirror, mirror_points, mirror_pose
 from .model import ForwardOutput, HandModel
-from .params import HandParams, read_params_file, write_params_file
+from .params import HandParams, read_params, read_params_file, write_params_file
 from .weights import prune_weights
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "AuditReport", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "HandParams",
+    "AuditReport", "ConventionWarning", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "HandParams",
     "M", "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
-    "mirror_points", "mirror_pose", "naming", "prune_weights", "read_params_file", "save",
+    "mirror_points", "mirror_pose", "naming", "prune_weights", "read_params", "read_params_file", "save",
     "side_from_skeleton", "write_params_file", "__version__",
 ]

@@ -7,3 +7,7 @@ class ModelFormatError(ValueError):
 
 class SideWarning(UserWarning):
     """The side of a model disagrees with its file name, metadata or geometry."""
+
+
+class ConventionWarning(UserWarning):
+    """Parameters do not look like what their convention claims (units, PCA, rotations, ranges)."""

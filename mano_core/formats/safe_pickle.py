@@ -5,6 +5,12 @@ MANO files use are mapped, each to a harmless stand-in defined here (numpy array
 scalars, chumpy ``Ch``/``Select``, scipy sparse matrices, ``copy_reg._reconstructor``, ``set``);
 anything else raises :class:`ModelFormatError`. Stand-ins only record their arguments; arrays are
 built afterwards by :func:`resolve` from raw bytes with ``np.frombuffer``. Object arrays are refused.
+
+Dataset files (``safe_load(data, object_arrays=True, extra=...)``): ``np.save`` of a dict
+pickles an object array; with ``object_arrays=True`` such arrays are read as their items (a 0-d
+array as its one item, others as nested lists), each item still going through the allow-list.
+``extra`` adds stand-ins for a file format's own globals (e.g. torch tensors, see
+:mod:`mano_core.formats.torch_pickle`); it can add names, never replace one.
 """
 
 from __future__ import annotations
@@ -51,6 +57,16 @@ class _DtypeStub(_Stub):
             if self.state[1] in "<>":
                 dt = dt.newbyteorder(self.state[1])
         return dt
+
+
+class _ObjectDtypeStub(_DtypeStub):
+    """``numpy.dtype('O8')`` of an object array, accepted only with ``object_arrays=True``."""
+
+    def __init__(self, code, align=False, copy=False):
+        if code not in ("O", "O4", "O8"):
+            _DtypeStub.__init__(self, code, align, copy)
+        else:
+            self.dtype = np.dtype(object)
 
 
 class _ChumpyStub(_Stub):
@@ -134,9 +150,24 @@ _ALLOWED.update({
 
 
 class SafeUnpickler(pickle.Unpickler):
-    """Unpickler that maps only allow-listed globals to stand-ins (Python 2 files: latin1)."""
+    """Unpickler that maps only allow-listed globals to stand-ins (Python 2 files: latin1).
+
+    object_arrays : also accept object arrays (dataset files); extra : more allowed globals,
+    ``{(module, name): stand-in}``, none of which may already be allowed.
+    """
+
+    def __init__(self, file, *, object_arrays: bool = False, extra=None, **kwargs):
+        super().__init__(file, **kwargs)
+        self._extra = dict(extra or {})
+        clash = set(self._extra) & set(_ALLOWED)
+        if clash:
+            raise ValueError(f"extra: {sorted(clash)} are allowed already")
+        if object_arrays:
+            self._extra[("numpy", "dtype")] = _ObjectDtypeStub
 
     def find_class(self, module, name):
+        if (module, name) in self._extra:
+            return self._extra[(module, name)]
         try:
             return _ALLOWED[(module, name)]
         except KeyError:
@@ -148,10 +179,14 @@ class SafeUnpickler(pickle.Unpickler):
         raise ModelFormatError("refusing persistent references in a model file")
 
 
-def safe_load(data: bytes):
-    """Unpickle ``data`` with the allow-list and return plain Python/numpy objects."""
+def safe_load(data: bytes, *, object_arrays: bool = False, extra=None):
+    """Unpickle ``data`` with the allow-list and return plain Python/numpy objects.
+
+    object_arrays, extra : for dataset files, see :class:`SafeUnpickler`.
+    """
     try:
-        obj = SafeUnpickler(io.BytesIO(data), encoding="latin1").load()
+        obj = SafeUnpickler(io.BytesIO(data), encoding="latin1", object_arrays=object_arrays,
+                            extra=extra).load()
     except ModelFormatError:
         raise
     except RecursionError:
@@ -167,6 +202,10 @@ def resolve(obj, _depth: int = 0):
         raise ModelFormatError("pickle nests too deeply")
     d = _depth + 1
     if isinstance(obj, _ArrayStub):
+        items = _object_items(obj.state)
+        if items is not None:
+            values, shape = [resolve(v, d) for v in items[0]], items[1]
+            return values[0] if shape == () else _nested(values, shape)
         return _array_from_state(obj.state)
     if isinstance(obj, _SparseStub):
         return _dense_from_sparse(obj, d)
@@ -179,6 +218,25 @@ def resolve(obj, _depth: int = 0):
     if isinstance(obj, (list, tuple)):
         return type(obj)(resolve(v, d) for v in obj)
     return obj
+
+
+def _object_items(state):
+    """``(items, shape)`` of an object array's state, or None for any other array."""
+    if not (isinstance(state, tuple) and len(state) in (4, 5)
+            and isinstance(state[-3], _ObjectDtypeStub) and state[-3].dtype == object):
+        return None
+    shape, items = state[-4], state[-1]
+    if not (isinstance(shape, tuple) and all(isinstance(n, int) and n >= 0 for n in shape)
+            and isinstance(items, list) and len(items) == int(np.prod(shape, dtype=np.int64))):
+        raise ModelFormatError("malformed object array in the file")
+    return items, shape
+
+
+def _nested(values: list, shape: tuple) -> list:
+    if len(shape) == 1:
+        return values
+    step = len(values) // shape[0] if shape[0] else 0
+    return [_nested(values[i * step:(i + 1) * step], shape[1:]) for i in range(shape[0])]
 
 
 def _array_from_state(state) -> np.ndarray:
