@@ -19,7 +19,7 @@ BLENDER_TIERS := tests/blender tests/export
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev]'
+	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev,profiles]'
 	touch $@
 
 $(VENV_NP2)/.stamp: pyproject.toml
