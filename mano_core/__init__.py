@@ -16,13 +16,15 @@ from .formats import load, save, side_from_skeleton
 from .mirror import M, mirror, mirror_points, mirror_pose
 from .model import ForwardOutput, HandModel
 from .params import HandParams, read_params, read_params_file, write_params_file
+from .frames import OPENGL_TO_OPENCV, change_frame
+from .keypoints import KeypointFit, fit_keypoints
 from .weights import prune_weights
 
 __version__ = "0.1.0"
 
 __all__ = [
     "AuditReport", "ConventionWarning", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "HandParams",
-    "M", "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
+    "KeypointFit", "M", "ModelFormatError", "OPENGL_TO_OPENCV", "change_frame", "fit_keypoints", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
     "mirror_points", "mirror_pose", "naming", "prune_weights", "read_params", "read_params_file", "save",
     "side_from_skeleton", "write_params_file", "__version__",
 ]
