@@ -188,6 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--params", help=".npz with betas, hand_pose or pca, global_orient, transl")
     sp.add_argument("--out", required=True, help="output mesh (.obj or .ply)")
     sp.set_defaults(func=cmd_pose)
+
+    from .cli_params import add_commands  # import-params, fit-keypoints
+    add_commands(sub)
     return p
 
 
