@@ -29,28 +29,12 @@ def _model(path: str | None, side: str):
     return m if m.side == side else mirror(m)
 
 
-def _value(text: str):
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low == "none":
-        return None
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
 def _options(pairs) -> dict:
-    out = {}
-    for p in pairs or ():
-        key, sep, val = p.partition("=")
-        if not sep or not key.isidentifier():
-            raise _usage(f"--option: expected KEY=VALUE, got {p!r}")
-        out[key] = _value(val)
-    return out
+    from .profiles import parse_options
+    try:
+        return parse_options(pairs)
+    except ValueError as e:
+        raise _usage(f"--option: {e}") from None
 
 
 def _templates(items, side) -> dict:

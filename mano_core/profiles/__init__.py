@@ -21,7 +21,7 @@ from pathlib import Path
 from ..params import HandParams
 from ._common import Context
 
-__all__ = ["PROFILES", "Imported", "import_params", "summary"]
+__all__ = ["PROFILES", "Imported", "import_params", "parse_options", "summary"]
 
 #: Public profile names (module names in this package).
 PROFILES = ("canonical", "freihand", "ho3d", "dexycb", "interhand", "arctic", "grab", "h2o",
@@ -35,6 +35,33 @@ class Imported:
 
     hands: dict[str, HandParams]
     notes: list[str] = field(default_factory=list)
+
+
+def parse_options(pairs) -> dict:
+    """Profile options from ``KEY=VALUE`` strings (command lines, UI fields): ``true``/``false``,
+    ``none``, integers and floats are converted, anything else stays text."""
+    out = {}
+    for p in pairs or ():
+        key, sep, val = p.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise ValueError(f"options: expected KEY=VALUE, got {p!r}")
+        out[key] = _value(val.strip())
+    return out
+
+
+def _value(text: str):
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low == "none":
+        return None
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
 
 
 def _module(profile: str):
