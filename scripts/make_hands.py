@@ -15,6 +15,9 @@ Arguments
                  global_orient (T, 3), transl (T, 3); they become Blender frames 1..T (in the
                  files: frame k at time (k - 1) / fps, the first at 0), and the left hand
                  performs the mirror image of the same motion.
+--profile NAME   the convention of --poses (a dataset's or library's: see docs/conventions.md;
+                 read with mano_core.read_params); a left-only file is mirrored, and of a
+                 two-hand file the right hand is used.
 --fps N          frame rate of the motion (default 24).
 --bake-shape     write the shaped hand (betas) as the rest mesh and skeleton in every format,
 --no-bake-shape  or in none; default: the presets' (FBX yes, glTF no).
@@ -108,6 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"{NUM_BETAS} shape coefficients")
     p.add_argument("--poses", default=None, metavar="FILE.npz",
                    help="right-hand MANO parameters: betas, hand_pose, global_orient, transl")
+    p.add_argument("--profile", default=None, metavar="NAME",
+                   help="convention of --poses (e.g. arctic, ho3d; default: this project's)")
     p.add_argument("--fps", type=float, default=DEFAULT_FPS,
                    help=f"frame rate of the motion (default {DEFAULT_FPS:g})")
     p.add_argument("--bake-shape", action=argparse.BooleanOptionalAction, default=None,
@@ -176,6 +181,23 @@ def load_poses(path: str) -> tuple["np.ndarray", Motion]:
     return betas, Motion(hand_pose, orient, transl)
 
 
+def _profile_poses(path: str, profile: str, model) -> tuple["np.ndarray", Motion]:
+    """--poses in a dataset's or library's convention: betas and the right hand's motion."""
+    import mano_core as mc
+
+    try:
+        hands = mc.read_params(path, profile, model=model)
+    except (OSError, ValueError, ImportError) as e:
+        raise InputError(f"--poses: {path}: {e}") from None
+    p = hands["right"] if "right" in hands else hands["left"].mirrored()
+    if len(hands) == 2:
+        log.info("--poses: two hands in the file; the left hand performs the right one's mirror "
+                 "(bpy.ops.mano.import_motion keys both motions)")
+    log.info("--poses: %s profile, %d frames", profile, p.num_frames)
+    return (p.betas if p.betas.ndim == 1 else p.betas.mean(0)), \
+        Motion(p.hand_pose, p.global_orient, p.transl)
+
+
 def validate(args: argparse.Namespace) -> Plan:
     """Check every input without touching Blender or the output folder."""
     import numpy as np
@@ -202,7 +224,8 @@ def validate(args: argparse.Namespace) -> Plan:
     motion = None
     betas = None
     if args.poses:
-        betas, motion = load_poses(args.poses)
+        betas, motion = (_profile_poses(args.poses, args.profile, model) if args.profile
+                         else load_poses(args.poses))
     if args.betas is not None:
         if motion is not None:
             log.info("--betas replace the betas of the poses file")

@@ -116,3 +116,24 @@ def test_library_profile_with_options(clean_scene, tmp_path, addon):
     with pytest.raises(RuntimeError, match="takes no option"):
         bpy.ops.mano.import_motion(filepath=str(tmp_path / "m.npz"), profile="manopth",
                                    options="num_pca_comps=6")
+
+
+def test_make_hands_takes_a_profile(tmp_path):
+    """make_hands.py --poses FILE --profile NAME: the motion read by mano_core.read_params."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "scripts" / "make_hands.py"
+    folder = h2o_folder(tmp_path, np.random.default_rng(3), frames=3, missing_left=())
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, str(script), "--poses", str(folder), "--profile", "h2o",
+                        "--hands", "right", "--formats", "blend", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "h2o profile, 3 frames" in r.stderr + r.stdout and (out / "hands.blend").is_file()
+    bad = subprocess.run([sys.executable, str(script), "--poses", str(folder), "--profile",
+                          "nope", "--formats", "blend", "--out", str(tmp_path / "o2")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "profile: expected one of" in bad.stderr
+    assert not (tmp_path / "o2").exists()
