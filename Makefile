@@ -94,6 +94,7 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_blender.py
 	$(VENV)/bin/python scripts/bench_export.py
 	$(VENV)/bin/python scripts/bench_generator.py
+	$(VENV)/bin/python scripts/bench_keypoints.py
 
 clean:
 	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(VENV_BPY42) $(VENV_BPY45) $(VENV_BPY53) $(NODE_DIR) \

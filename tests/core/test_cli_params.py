@@ -89,8 +89,8 @@ def test_fit_keypoints_from_npy_json_and_csv(tmp_path):
     order = [mc.naming.KEYPOINT_NAMES.index(n) for n in mc.keypoints.KEYPOINT_ORDERS["mediapipe"]]
     frames = [{"world_landmarks": [{"x": x, "y": y, "z": z} for x, y, z in f[order]]} for f in kp]
     (tmp_path / "kp.json").write_text(json.dumps(frames))
-    (tmp_path / "kp.csv").write_text("header\n" + "\n".join(",".join(map(repr, f.ravel() * 1000))
-                                                          for f in kp))
+    (tmp_path / "kp.csv").write_text("header\n" + "\n".join(
+        ",".join(f"{v:.17g}" for v in f.ravel() * 1000) for f in kp))
     results = {}
     for name, extra in [("kp.npy", []), ("kp.json", ["--order", "mediapipe"]),
                         ("kp.csv", ["--scale", "0.001"])]:
