@@ -189,6 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", required=True, help="output mesh (.obj or .ply)")
     sp.set_defaults(func=cmd_pose)
 
+    from .cli_dataset import add_parser as add_dataset_parser
+    add_dataset_parser(sub)
     from .cli_params import add_commands  # import-params, fit-keypoints
     add_commands(sub)
     return p
