@@ -76,7 +76,7 @@ def fit_keypoints(model: HandModel, keypoints, *, order: str = "mano", shape: bo
     """Canonical MANO parameters whose 21 keypoints match ``keypoints``, frame by frame.
 
     model : the hand to fit (right or left; it must name its fingertip vertices).
-    keypoints : (21, 3) or (T, 21, 3) float in ``order`` ('mano': the 16 joints then the tips;
+    keypoints : (21, 3) (one frame, T = 1) or (T, 21, 3) float in ``order`` ('mano': the 16 joints then the tips;
         'mediapipe' / 'openpose': wrist, then thumb to pinky, base to tip), in metres after
         multiplying by ``scale`` (e.g. 0.001 for millimetres). NaN marks a missing keypoint.
     shape : fit one set of betas for the sequence; else use ``betas`` (default zeros).
@@ -93,8 +93,7 @@ def fit_keypoints(model: HandModel, keypoints, *, order: str = "mano", shape: bo
     if order not in KEYPOINT_ORDERS:
         raise ValueError(f"order: expected one of {sorted(KEYPOINT_ORDERS)}, got {order!r}")
     kp = float_array("keypoints", keypoints, finite=False)
-    single = kp.ndim == 2
-    kp = kp[None] if single else kp
+    kp = kp[None] if kp.ndim == 2 else kp
     if kp.ndim != 3 or kp.shape[1:] != (NUM_KEYPOINTS, 3) or len(kp) == 0:
         raise ValueError(f"keypoints: expected shape (21, 3) or (T, 21, 3), got {kp.shape}")
     if np.isinf(kp).any():
@@ -125,10 +124,7 @@ def fit_keypoints(model: HandModel, keypoints, *, order: str = "mano", shape: bo
     res = np.linalg.norm(fitted - target, axis=-1)
     res[weights == 0] = np.nan
     params = HandParams(b, x[:, 3:48], x[:, :3], x[:, 48:], model.side)
-    out = KeypointFit(params, fitted[:, perm], res[:, perm])
-    if single:
-        return KeypointFit(params, out.keypoints, out.residuals)
-    return out
+    return KeypointFit(params, fitted[:, perm], res[:, perm])
 
 
 # ---------------------------------------------------------------------- the solver

@@ -21,7 +21,7 @@ from ._common import as_array, files_in
 SUMMARY = "HO-3D / H2O-3D meta/*.pkl: handPose 48, handTrans, handBeta; no mean; OpenGL camera"
 USES = ("camera",)
 OPTIONS: dict = {}
-_KEYS = {"right": ("handPose", "handTrans"), "left": (None, None)}
+_ONE = {"right": ("handPose", "handTrans")}  # HO-3D: right hands only
 _TWO = {"right": ("rightHandPose", "rightHandTrans"), "left": ("leftHandPose", "leftHandTrans")}
 
 
@@ -35,9 +35,9 @@ def read(path, ctx):
         meta = read_pickle(f, what="HO-3D meta file")
         if not isinstance(meta, dict):
             raise ModelFormatError(f"{f}: not an HO-3D meta file (a {type(meta).__name__})")
-        keys = _TWO if "rightHandPose" in meta else _KEYS
+        keys = _TWO if "rightHandPose" in meta else _ONE
         for side, (pose_key, trans_key) in keys.items():
-            if pose_key is None or meta.get(pose_key) is None:
+            if meta.get(pose_key) is None:
                 continue
             pose = as_array(meta[pose_key], pose_key, f, (48,))
             trans = as_array(meta.get(trans_key), trans_key, f, (3,))

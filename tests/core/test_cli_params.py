@@ -1,26 +1,12 @@
 """mano-hands import-params and fit-keypoints, run as subprocesses like a user would."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 import mano_core as mc
-from synth import make_model
-
-
-def run(*args):
-    return subprocess.run([sys.executable, "-m", "mano_core", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
-
-
-@pytest.fixture
-def model_file(tmp_path):
-    p = tmp_path / "right.npz"
-    mc.save(make_model(0), p)
-    return p
+from test_cli import right_file, run  # noqa: F401 (a fixture)
 
 
 def h2o_folder(tmp_path, rng):
@@ -35,30 +21,30 @@ def h2o_folder(tmp_path, rng):
     return folder
 
 
-def test_import_params_writes_both_hands(tmp_path, model_file):
+def test_import_params_writes_both_hands(tmp_path, right_file):
     folder = h2o_folder(tmp_path, np.random.default_rng(0))
     out = tmp_path / "params.npz"
-    r = run("import-params", folder, "--profile", "h2o", "--model", model_file, "--out", out)
+    r = run("import-params", folder, "--profile", "h2o", "--model", right_file, "--out", out)
     assert r.returncode == 0, r.stderr
     assert "right hand: 3 frames" in r.stdout and "left hand: 3 frames" in r.stdout
     assert "flat_hand_mean=True" in r.stdout and f"wrote {out}" in r.stdout
     written = mc.read_params_file(out)
-    direct = mc.read_params(folder, "h2o", model=model_file)
+    direct = mc.read_params(folder, "h2o", model=right_file)
     for side in ("right", "left"):
         assert np.array_equal(written[side].hand_pose, direct[side].hand_pose)
         assert np.array_equal(written[side].transl, direct[side].transl)
 
 
-def test_import_params_options_and_betas_file(tmp_path, model_file):
+def test_import_params_options_and_betas_file(tmp_path, right_file):
     rng = np.random.default_rng(1)
     pose = np.concatenate([rng.normal(size=(2, 3)), rng.normal(size=(2, 12)) * 0.3], 1)
     np.savez(tmp_path / "p.npz", pose_coeffs=pose, trans=np.zeros((2, 3)))
-    r = run("import-params", tmp_path / "p.npz", "--profile", "manopth", "--model", model_file,
+    r = run("import-params", tmp_path / "p.npz", "--profile", "manopth", "--model", right_file,
             "--option", "ncomps=12", "--option", "center_idx=9", "--side", "left",
             "--out", tmp_path / "o.npz")
     assert r.returncode == 0, r.stderr
     assert "left hand: 2 frames" in r.stdout and "centred on joint 9" in r.stdout
-    expected = mc.read_params(tmp_path / "p.npz", "manopth", model=model_file, ncomps=12,
+    expected = mc.read_params(tmp_path / "p.npz", "manopth", model=right_file, ncomps=12,
                               center_idx=9, side="left")["left"]
     assert np.array_equal(mc.read_params_file(tmp_path / "o.npz")["left"].transl, expected.transl)
 
