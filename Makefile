@@ -24,7 +24,7 @@ $(VENV)/.stamp: pyproject.toml
 
 $(VENV_NP2)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV_NP2)
-	$(VENV_NP2)/bin/pip install -qq 'numpy>=2' pytest hypothesis -e .
+	$(VENV_NP2)/bin/pip install -qq 'numpy>=2' pytest hypothesis -e '.[profiles]'
 	touch $@
 
 # smplx's MANO layer, to check compatibility (torch CPU wheel; smplx needs nothing else).
