@@ -21,12 +21,12 @@ BLENDER_TIERS := tests/blender tests/export
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev,dataset]'
+	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev,dataset,profiles]'
 	touch $@
 
 $(VENV_NP2)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV_NP2)
-	$(VENV_NP2)/bin/pip install -qq 'numpy>=2' pytest hypothesis -e .
+	$(VENV_NP2)/bin/pip install -qq 'numpy>=2' pytest hypothesis -e '.[profiles]'
 	touch $@
 
 # smplx's MANO layer, to check compatibility (torch CPU wheel; smplx needs nothing else).
@@ -110,6 +110,7 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_export.py
 	$(VENV)/bin/python scripts/bench_dataset.py
 	$(VENV)/bin/python scripts/bench_generator.py
+	$(VENV)/bin/python scripts/bench_keypoints.py
 
 clean:
 	rm -rf $(VENV) $(VENV_NP2) $(VENV_TORCH) $(VENV_BPY42) $(VENV_BPY45) $(VENV_BPY53) \

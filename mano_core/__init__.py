@@ -11,11 +11,13 @@ Quick use::
 from . import lbs, naming
 from .audit import AuditReport, FieldReport, audit
 from .default import DEFAULT_RIGHT_PATH, default_model
-from .errors import ModelFormatError, SideWarning
+from .errors import ConventionWarning, ModelFormatError, SideWarning
 from .formats import load, save, side_from_skeleton
 from .mirror import M, mirror, mirror_points, mirror_pose
 from .model import ForwardOutput, HandModel
-from .params import HandParams, read_params_file, write_params_file
+from .params import HandParams, read_params, read_params_file, write_params_file
+from .frames import OPENGL_TO_OPENCV, change_frame
+from .keypoints import KeypointFit, fit_keypoints
 from .weights import prune_weights
 
 __version__ = "0.1.0"
@@ -34,8 +36,10 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
-    "AuditReport", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput", "HandModel", "HandParams",
-    "M", "ModelFormatError", "SideWarning", "audit", "default_model", "lbs", "load", "mirror",
-    "mirror_points", "mirror_pose", "naming", "prune_weights", "read_dataset", "read_params_file",
-    "save", "side_from_skeleton", "write_params_file", "__version__",
+    "AuditReport", "ConventionWarning", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput",
+    "HandModel", "HandParams", "KeypointFit", "M", "ModelFormatError", "OPENGL_TO_OPENCV",
+    "SideWarning", "audit", "change_frame", "default_model", "fit_keypoints", "lbs", "load",
+    "mirror", "mirror_points", "mirror_pose", "naming", "prune_weights", "read_dataset",
+    "read_params", "read_params_file", "save", "side_from_skeleton", "write_params_file",
+    "__version__",
 ]

@@ -215,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_dataset import add_parser as add_dataset_parser
     add_dataset_parser(sub)
+    from .cli_params import add_commands  # import-params, fit-keypoints
+    add_commands(sub)
     return p
 
 

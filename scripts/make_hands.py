@@ -15,7 +15,10 @@ Arguments
                  (10,), hand_pose (T, 45), global_orient (T, 3), transl (T, 3), side (default
                  right); they become Blender frames 1..T (in the files: frame k at time
                  (k - 1) / fps, the first at 0), and the other hand performs the mirror image
-                 of the same motion.
+                 of the same motion; of a two-hand file the right hand is used.
+--profile NAME   the convention of --poses (a dataset's or library's: see docs/conventions.md;
+                 read with mano_core.read_params); a left-only file is mirrored, and of a
+                 two-hand file the right hand is used.
 --max-frames N   refuse --poses files of more than N frames (default 10000, ~2 min of export).
 --fps N          frame rate of the motion (default 24).
 --bake-shape     write the shaped hand (betas) as the rest mesh and skeleton in every format,
@@ -110,6 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"{NUM_BETAS} shape coefficients")
     p.add_argument("--poses", default=None, metavar="FILE.npz",
                    help="one hand's MANO parameters: betas, hand_pose, global_orient, transl")
+    p.add_argument("--profile", default=None, metavar="NAME",
+                   help="convention of --poses (e.g. arctic, ho3d; default: this project's)")
     p.add_argument("--fps", type=float, default=DEFAULT_FPS,
                    help=f"frame rate of the motion (default {DEFAULT_FPS:g})")
     p.add_argument("--bake-shape", action=argparse.BooleanOptionalAction, default=None,
@@ -144,31 +149,39 @@ def _parse_betas(values: list[str]):
     return _finite_array("--betas", b, (NUM_BETAS,))
 
 
-def load_poses(path: str, max_frames: int = MAX_FRAMES) -> tuple["np.ndarray", Motion]:
-    """Read and check a poses file with the bounded reader of mano_core: betas (10,) and the
-    right hand's :class:`Motion` of 1..max_frames frames (a left hand's file is mirrored)."""
+def load_poses(path: str, max_frames: int = MAX_FRAMES, profile: str | None = None,
+               model=None) -> tuple["np.ndarray", Motion]:
+    """Read and check a poses file with the bounded readers of mano_core (this project's
+    parameter file, or a dataset's or library's with ``profile``: ``mano_core.read_params``):
+    betas (10,) and the right hand's :class:`Motion` of 1..max_frames frames (a left-only file
+    is mirrored; of two hands the right one is used)."""
     import numpy as np
 
     import mano_core as mc
     from mano_core.naming import NUM_BETAS
     from mano_core.params import MAX_FRAMES as FILE_MAX_FRAMES
 
-    if not Path(path).is_file():
+    if not Path(path).exists():
         raise InputError(f"--poses: no such file: {path}")
     try:  # the byte budget bounds the file; the frame limit is checked below with its name
-        hands = mc.read_params_file(path, max_frames=max(max_frames, FILE_MAX_FRAMES))
-    except ValueError as e:  # ModelFormatError naming the file and the problem
-        raise InputError(f"--poses: {e}") from None
-    if len(hands) != 1:
-        raise InputError(f"--poses: {path} holds two hands; give one (the other hand performs "
-                         "the mirror image of its motion)")
+        hands = (mc.read_params(path, profile, model=model) if profile else
+                 mc.read_params_file(path, max_frames=max(max_frames, FILE_MAX_FRAMES)))
+    except (OSError, ValueError, ImportError) as e:  # ModelFormatError names the problem
+        raise InputError(f"--poses: {e}" if str(e).startswith(str(path)) else
+                         f"--poses: {path}: {e}") from None
     h = hands["right"] if "right" in hands else hands["left"].mirrored()
+    if len(hands) == 2:
+        log.info("--poses: two hands in the file; the left hand performs the right one's mirror "
+                 "(bpy.ops.mano.import_motion keys both motions)")
+    if profile:
+        log.info("--poses: %s profile, %d frames", profile, h.num_frames)
     if h.num_frames > max_frames:
         raise InputError(f"--poses: {path} holds {h.num_frames} frames, more than the limit of "
                          f"{max_frames} (raise it with --max-frames)")
-    if h.betas.shape != (NUM_BETAS,):
-        raise InputError(f"--poses betas: expected shape ({NUM_BETAS},), got {h.betas.shape}")
-    return np.array(h.betas), Motion(h.hand_pose, h.global_orient, h.transl)
+    betas = h.betas if h.betas.ndim == 1 else h.betas.mean(0)
+    if betas.shape != (NUM_BETAS,):
+        raise InputError(f"--poses betas: expected shape ({NUM_BETAS},), got {betas.shape}")
+    return np.array(betas), Motion(h.hand_pose, h.global_orient, h.transl)
 
 
 def validate(args: argparse.Namespace) -> Plan:
@@ -200,7 +213,7 @@ def validate(args: argparse.Namespace) -> Plan:
     motion = None
     betas = None
     if args.poses:
-        betas, motion = load_poses(args.poses, args.max_frames)
+        betas, motion = load_poses(args.poses, args.max_frames, args.profile, model)
     if args.betas is not None:
         if motion is not None:
             log.info("--betas replace the betas of the poses file")

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ModelFormatError
 
 __all__ = ["MAX_ARRAY_BYTES", "MAX_FILE_BYTES", "MAX_NPZ_MEMBERS", "ByteBudget",
-           "read_file_bytes", "read_npz", "npz_members", "size_text", "clip"]
+           "read_file_bytes", "read_npz", "read_npy_bytes", "npz_members", "size_text", "clip"]
 
 #: Bytes all arrays built from one file may take together: 32 x the ~4 MB of an official MANO
 #: file's arrays (posedirs alone is 2.5 MB), e.g. a hand mesh of up to ~40,000 vertices.
@@ -84,20 +84,22 @@ def npz_members(data: bytes, *, source: str = "file") -> list[str]:
 
 
 def read_npz(data: bytes, names: Iterable[str] | None = None, *, source: str = "file",
-             text: Iterable[str] = (), budget: int | ByteBudget = MAX_ARRAY_BYTES
-             ) -> dict[str, np.ndarray]:
+             text: Iterable[str] = (), objects: Iterable[str] = (),
+             budget: int | ByteBudget = MAX_ARRAY_BYTES) -> dict[str, np.ndarray]:
     """Arrays of an ``.npz`` held in ``data``, keyed by member name without ``.npy``.
 
     names : the members to read (others are never decompressed); None reads every member.
         Missing names are simply absent from the result.
     text : members that may hold strings (unicode arrays, e.g. JSON metadata); every other
         member must be real numbers (bool, int, float).
+    objects : members that may be object arrays (datasets' files): read with the allow-list
+        unpickler, they come out as their items (a 0-d member as its one item).
     budget : bytes all the arrays read may take together (or a :class:`ByteBudget` to share).
     """
     zf, members = _open_npz(data, source)
     budget = budget if isinstance(budget, ByteBudget) else ByteBudget(budget)
     wanted = list(members) if names is None else [n for n in dict.fromkeys(names) if n in members]
-    text = set(text)
+    text, objects = set(text), set(objects)
     out: dict[str, np.ndarray] = {}
     for key in wanted:
         info = members[key]
@@ -112,13 +114,27 @@ def read_npz(data: bytes, names: Iterable[str] | None = None, *, source: str = "
                                    f"{size_text(budget.limit)} limit for all arrays of a file")
         try:
             with zf.open(info) as f:
-                out[key] = _read_npy(f, info.file_size, key in text, budget)
+                out[key] = _read_npy(f, info.file_size, key in text, key in objects, budget)
         except ModelFormatError as e:
             raise ModelFormatError(f"{source}: member {key!r}: {e}") from e
         except Exception as e:  # zipfile, zlib and numpy's header parser on untrusted bytes
             raise ModelFormatError(f"{source}: member {key!r} is corrupt or not an .npy array "
                                    f"({type(e).__name__}: {clip(e)})") from e
     return out
+
+
+def read_npy_bytes(data: bytes, *, source: str = "file", text: bool = True,
+                   objects: bool = False, budget: int | ByteBudget = MAX_ARRAY_BYTES):
+    """The array of a ``.npy`` held in ``data`` (checked as the members of :func:`read_npz`);
+    with ``objects``, an object array comes out as its items."""
+    budget = budget if isinstance(budget, ByteBudget) else ByteBudget(budget)
+    try:
+        return _read_npy(io.BytesIO(data), len(data), text, objects, budget)
+    except ModelFormatError as e:
+        raise ModelFormatError(f"{source}: {e}") from e
+    except Exception as e:  # numpy's header parser on untrusted bytes
+        raise ModelFormatError(f"{source}: not a readable .npy file "
+                               f"({type(e).__name__}: {clip(e)})") from e
 
 
 def _open_npz(data: bytes, source: str) -> tuple[zipfile.ZipFile, dict[str, zipfile.ZipInfo]]:
@@ -145,8 +161,9 @@ def _open_npz(data: bytes, source: str) -> tuple[zipfile.ZipFile, dict[str, zipf
     return zf, members
 
 
-def _read_npy(f, declared: int, allow_text: bool, budget: ByteBudget) -> np.ndarray:
-    """One ``.npy`` stream: header checked, then exactly its data bytes read into the array."""
+def _read_npy(f, declared: int, allow_text: bool, allow_objects: bool, budget: ByteBudget):
+    """One ``.npy`` stream: header checked, then exactly its data bytes read into the array
+    (an object array's pickle through the allow-list unpickler, when allowed)."""
     version = np.lib.format.read_magic(f)  # numpy's parser; errors are caught by read_npz
     if version == (1, 0):
         shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
@@ -154,6 +171,10 @@ def _read_npy(f, declared: int, allow_text: bool, budget: ByteBudget) -> np.ndar
         shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
     else:
         raise ModelFormatError(f"unsupported .npy version {version}")
+    if allow_objects and dtype == np.dtype(object):
+        from .safe_pickle import safe_load  # safe_pickle imports this module
+
+        return safe_load(f.read(declared - f.tell()), object_arrays=True, budget=budget)
     kinds = _NUMERIC + ("U" if allow_text else "")
     if dtype.kind not in kinds or dtype.subdtype is not None or dtype.names is not None:
         what = "complex numbers" if dtype.kind == "c" else f"dtype {dtype}"

@@ -9,10 +9,10 @@ there), and follows the unpickler's stack and memo without building anything. It
   ``NEWOBJ_EX``, out-of-band buffers) and protocols above 5;
 - more than :data:`MAX_OPCODES` opcodes (an official MANO file has a few hundred), which bounds
   the objects unpickling can make;
-- dict keys and set members other than strings (an int or tuple key can be made to collide in
-  the hash table, making a dict take quadratic time, and CPython hashes a nested tuple with no
-  recursion limit: a deeply nested key crashes the process), and tuples nested deeper than
-  :data:`MAX_NESTING`;
+- dict keys and set members other than strings and ints below 2^61 in size (whose hashes are
+  all different: big-int, float or tuple keys can be made to collide in the hash table, making
+  a dict take quadratic time, and CPython hashes a nested tuple with no recursion limit: a
+  deeply nested key crashes the process), and tuples nested deeper than :data:`MAX_NESTING`;
 - memo indices beyond the number of memo puts so far (the unpickler sizes its memo table by
   the largest index) and references to memo entries never stored;
 - frames longer than the rest of the file, stack underflow, a missing mark.
@@ -48,35 +48,51 @@ _PUTS = frozenset({"PUT", "BINPUT", "LONG_BINPUT"})
 _GETS = frozenset({"GET", "BINGET", "LONG_BINGET"})
 _STRINGS = frozenset({"STRING", "BINSTRING", "SHORT_BINSTRING", "BINBYTES", "SHORT_BINBYTES",
                       "BINBYTES8", "UNICODE", "BINUNICODE", "SHORT_BINUNICODE", "BINUNICODE8"})
-_STR = -1  # a stack item that is a string; other items are their tuple nesting depth (>= 0)
+_INTS = frozenset({"INT", "BININT", "BININT1", "BININT2", "LONG", "LONG1", "LONG4", "NEWTRUE",
+                   "NEWFALSE"})
+_STR, _INT = -1, -2  # a string, a small int; other stack items are their tuple depth (>= 0)
+_KEYS = (_STR, _INT)
+_HASH_MODULUS = (1 << 61) - 1  # CPython hashes an int n to n mod this (on 64-bit builds)
 
 
-def scan_pickle(data: bytes) -> None:
-    """Raise :class:`ModelFormatError` unless ``data`` is a pickle within the limits above."""
+def scan_pickle(data, *, persistent_ids: bool = False) -> None:
+    """Raise :class:`ModelFormatError` unless ``data`` is a pickle within the limits above.
+
+    data : bytes, or a seekable binary file positioned at the pickle (left where it was).
+    persistent_ids : allow ``PERSID``/``BINPERSID`` (for an unpickler whose ``persistent_load``
+        accepts only what its format needs).
+    """
+    f = data if hasattr(data, "read") else io.BytesIO(data)
+    start = f.tell()
+    size = f.seek(0, io.SEEK_END)
+    f.seek(start)
     try:
-        _Scan(len(data)).run(data)
+        _Scan(size, persistent_ids).run(f)
     except ModelFormatError:
         raise
     except Exception as e:  # pickletools on untrusted bytes: ValueError, UnicodeError...
         raise ModelFormatError(f"not a readable pickle ({type(e).__name__}: {clip(e)})") from e
+    finally:
+        f.seek(start)
 
 
 class _Scan:
-    """The unpickler's stack and memo, one number per object: :data:`_STR` for a string, else
-    how deeply tuples nest in it."""
+    """The unpickler's stack and memo, one number per object: :data:`_STR` for a string,
+    :data:`_INT` for an int whose hash is itself, else how deeply tuples nest in it."""
 
-    def __init__(self, size: int):
+    def __init__(self, size: int, persistent_ids: bool):
         self.size = size
+        self.allowed = _ALLOWED | ({"PERSID", "BINPERSID"} if persistent_ids else set())
         self.stack: list[int] = []
         self.marks: list[int] = []
         self.memo: dict[int, int] = {}
         self.puts = 0
 
-    def run(self, data: bytes) -> None:
-        for count, (op, arg, pos) in enumerate(genops(data), 1):
+    def run(self, f) -> None:
+        for count, (op, arg, pos) in enumerate(genops(f), 1):
             if count > MAX_OPCODES:
                 raise ModelFormatError(f"more than {MAX_OPCODES} pickle opcodes: not a model file")
-            if op.name not in _ALLOWED:
+            if op.name not in self.allowed:
                 raise ModelFormatError(f"refusing pickle opcode {op.name} at byte {pos}: "
                                        "model files do not use it")
             try:
@@ -125,13 +141,16 @@ class _Scan:
         items = self._take(len(before))
         keys = {"SETITEM": items[1:2], "SETITEMS": sliced[::2], "DICT": sliced[::2],
                 "ADDITEMS": sliced, "FROZENSET": sliced}.get(name, ())
-        if any(k != _STR for k in keys):
-            raise ModelFormatError("dict keys and set members must be strings in a model file")
+        if any(k not in _KEYS for k in keys):
+            raise ModelFormatError("dict keys and set members must be strings or small ints")
         if name == "MEMOIZE":
             self.memo[len(self.memo)] = items[0]
             self.puts += 1
         if name in _STRINGS:
             self.stack.append(_STR)
+        elif name in _INTS:
+            small = arg is None or (isinstance(arg, int) and abs(arg) < _HASH_MODULUS)
+            self.stack.append(_INT if small else 0)
         elif name in _TUPLES:
             depth = 1 + max(items + sliced + [0])
             if depth > MAX_NESTING:
@@ -156,10 +175,10 @@ class _Scan:
         return items
 
 
-def genops(data: bytes):
-    """``pickletools.genops``, but ``STRING`` arguments are bytes (pickletools decodes them as
-    ASCII, which fails on the binary data of Python 2 files)."""
-    f = io.BytesIO(data)
+def genops(data):
+    """``pickletools.genops`` of bytes or a binary file, but ``STRING`` arguments are bytes
+    (pickletools decodes them as ASCII, which fails on the binary data of Python 2 files)."""
+    f = data if hasattr(data, "read") else io.BytesIO(data)
     while True:
         pos = f.tell()
         code = f.read(1)

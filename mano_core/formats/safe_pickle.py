@@ -22,9 +22,9 @@ import numpy as np
 
 from ..errors import ModelFormatError
 from .arrays import MAX_ARRAY_BYTES, ByteBudget, clip, size_text
-from .pickle_scan import MAX_NESTING, scan_pickle
-from .stand_ins import (ALLOWED, ArrayRecord, ChumpyRecord, DtypeRecord, Record, ScalarRecord,
-                        SparseRecord, brief)
+from .pickle_scan import MAX_NESTING, MAX_OPCODES, scan_pickle
+from .stand_ins import (ALLOWED, ArrayRecord, ChumpyRecord, Deferred, DtypeRecord, Record,
+                        ScalarRecord, SparseRecord, brief, inert)
 
 __all__ = ["SafeUnpickler", "safe_load", "resolve"]
 
@@ -33,11 +33,31 @@ _ATOMS = (str, bytes, int, float, bool, type(None))
 
 
 class SafeUnpickler(pickle.Unpickler):
-    """Unpickler that maps only allow-listed globals to stand-ins (Python 2 files: latin1)."""
+    """Unpickler that maps only allow-listed globals to stand-ins (Python 2 files: latin1).
+
+    ``load`` first checks the opcode stream (:func:`scan_pickle`; the file must be seekable).
+    extra : more allowed globals, ``{(module, name): stand-in}``, none of them allowed already
+        (a file format's own, e.g. :data:`mano_core.formats.torch_pickle.TORCH_GLOBALS`);
+        plain callables are wrapped so that ``BUILD`` cannot change them.
+    Subclasses that override ``persistent_load`` may read persistent ids.
+    """
+
+    def __init__(self, file, *, extra=None, **kwargs):
+        super().__init__(file, **kwargs)
+        self._file = file
+        clash = set(extra or {}) & set(ALLOWED)
+        if clash:
+            raise ValueError(f"extra: {sorted(clash)} are allowed already")
+        self._extra = {k: inert(k, v) for k, v in (extra or {}).items()}
+
+    def load(self):
+        own = type(self).persistent_load is not SafeUnpickler.persistent_load
+        scan_pickle(self._file, persistent_ids=own)
+        return super().load()
 
     def find_class(self, module, name):
         try:
-            return ALLOWED[(module, name)]
+            return self._extra.get((module, name)) or ALLOWED[(module, name)]
         except (KeyError, TypeError):
             raise ModelFormatError(
                 f"refusing to load {clip(module, 80)}.{clip(name, 80)}: "
@@ -47,28 +67,31 @@ class SafeUnpickler(pickle.Unpickler):
         raise ModelFormatError("refusing persistent references in a model file")
 
 
-def safe_load(data: bytes, *, budget: int | ByteBudget = MAX_ARRAY_BYTES):
+def safe_load(data: bytes, *, object_arrays: bool = False, extra=None,
+              budget: int | ByteBudget = MAX_ARRAY_BYTES):
     """Unpickle ``data`` with the allow-list and return plain Python/numpy objects.
 
+    object_arrays : for dataset files (``np.save`` of a dict pickles an object array): object
+        arrays come out as their items (a 0-d array as its one item, others as nested lists),
+        each still through the allow-list. extra : see :class:`SafeUnpickler`.
     Arrays are read-only views of the file's bytes. Raises :class:`ModelFormatError` for
     anything that is not such a pickle, whatever goes wrong.
     """
-    scan_pickle(data)
     try:
-        obj = SafeUnpickler(io.BytesIO(data), encoding="latin1").load()
+        obj = SafeUnpickler(io.BytesIO(data), encoding="latin1", extra=extra).load()
     except ModelFormatError:
         raise
     except Exception as e:  # the C unpickler on untrusted bytes; the scan leaves little to find
         raise ModelFormatError(f"not a readable pickle ({type(e).__name__}: {clip(e)})") from e
-    return resolve(obj, budget)
+    return resolve(obj, budget, object_arrays=object_arrays)
 
 
-def resolve(obj, budget: int | ByteBudget = MAX_ARRAY_BYTES):
+def resolve(obj, budget: int | ByteBudget = MAX_ARRAY_BYTES, *, object_arrays: bool = False):
     """Turn the records of an unpickled object into numpy arrays, recursively through dicts,
     lists, tuples and sets; each object once. Raises :class:`ModelFormatError`."""
     budget = budget if isinstance(budget, ByteBudget) else ByteBudget(budget)
     try:
-        return _Resolver(budget)(obj, 0)
+        return _Resolver(budget, object_arrays)(obj, 0)
     except ModelFormatError:
         raise
     except (ValueError, TypeError, OverflowError, MemoryError, RecursionError) as e:
@@ -79,8 +102,9 @@ class _Resolver:
     """``resolver(obj, depth)``: obj with its records converted; each object once (by id),
     cycles and nesting deeper than MAX_NESTING refused, every array charged to the budget."""
 
-    def __init__(self, budget: ByteBudget):
+    def __init__(self, budget: ByteBudget, object_arrays: bool = False):
         self.budget = budget
+        self.object_arrays = object_arrays
         self.done: dict[int, object] = {}
         self.active: set[int] = set()
 
@@ -103,6 +127,13 @@ class _Resolver:
         return value
 
     def _convert(self, obj, d: int):
+        if isinstance(obj, Deferred):
+            return obj.convert(self, d)
+        if isinstance(obj, np.ndarray):  # made by an extra stand-in
+            if obj.dtype.kind not in "biufU":
+                raise ModelFormatError(f"refusing an array of dtype {obj.dtype}")
+            self.budget.charge(obj.nbytes, f"an array of shape {obj.shape}")
+            return obj
         if isinstance(obj, ArrayRecord):
             return self._array(obj, d)
         if isinstance(obj, ScalarRecord):
@@ -146,6 +177,8 @@ class _Resolver:
             raise ModelFormatError("malformed numpy array in the model file")
         shape, dtype, fortran, raw = st
         shape = _shape(shape, "numpy array shape")
+        if self.object_arrays and _is_object_dtype(dtype):
+            return self._object_items(shape, raw, d)
         dt = self._dtype(dtype, d)
         if not isinstance(fortran, (bool, int)) or fortran not in (0, 1):
             raise ModelFormatError("malformed numpy array order")
@@ -159,6 +192,14 @@ class _Resolver:
                                    f"file holds {size_text(len(raw))}")
         self.budget.charge(n, f"an array of shape {shape}")
         return np.frombuffer(raw, dt).reshape(shape, order="F" if fortran else "C")
+
+    def _object_items(self, shape: tuple, items, d: int):
+        """An object array as its items: a 0-d array as its one item, others as nested lists."""
+        if not (isinstance(items, list) and len(items) == math.prod(shape)
+                and math.prod(shape[:-1]) <= MAX_OPCODES):
+            raise ModelFormatError("malformed object array in the file")
+        values = [self(v, d) for v in items]
+        return values[0] if shape == () else _nest(values, shape)
 
     def _scalar(self, rec: ScalarRecord, d: int):
         dtype, raw = rec.state
@@ -215,6 +256,18 @@ class _Resolver:
         majors = np.repeat(np.arange(major), np.diff(indptr))
         np.add.at(dense, (indices, majors) if rec.fmt == "csc" else (majors, indices), data)
         return dense
+
+
+def _nest(values: list, shape: tuple) -> list:
+    if len(shape) <= 1:
+        return values
+    step = len(values) // shape[0] if shape[0] else 0
+    return [_nest(values[i * step:(i + 1) * step], shape[1:]) for i in range(shape[0])]
+
+
+def _is_object_dtype(rec) -> bool:
+    args = getattr(rec, "args", None) if isinstance(rec, DtypeRecord) else None
+    return isinstance(args, tuple) and bool(args) and args[0] in ("O", "O4", "O8")
 
 
 def _state_dict(rec: Record, what: str) -> dict:

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from ..errors import ModelFormatError
 
-__all__ = ["ALLOWED", "Record", "ArrayRecord", "DtypeRecord", "ScalarRecord", "ChumpyRecord",
-           "SparseRecord", "CsrRecord", "StandIn", "brief"]
+__all__ = ["ALLOWED", "Record", "Deferred", "ArrayRecord", "DtypeRecord", "ScalarRecord", "ChumpyRecord",
+           "SparseRecord", "CsrRecord", "StandIn", "brief", "inert"]
 
 
 class Record:
@@ -25,6 +25,16 @@ class Record:
         if getattr(self, "state", None) is not None:
             raise ModelFormatError(f"{type(self).__name__} is built twice")
         self.state = state
+
+
+class Deferred(Record):
+    """A record of a file format's own (e.g. torch tensors): :meth:`convert` makes its value
+    when the resolver meets it, charging what it allocates to ``resolver.budget``."""
+
+    __slots__ = ()
+
+    def convert(self, resolver, depth: int):
+        raise NotImplementedError
 
 
 class ArrayRecord(Record):
@@ -176,6 +186,16 @@ def _allow_list() -> dict:
 
 
 ALLOWED = _allow_list()
+
+
+def inert(key: tuple[str, str], value):
+    """An extra allow-listed value made safe from ``BUILD``: stand-ins, record classes and
+    non-callable markers as they are, any other callable wrapped in a :class:`StandIn`."""
+    if isinstance(value, StandIn) or (isinstance(value, type) and issubclass(value, Record)):
+        return value
+    if callable(value):
+        return StandIn(".".join(key), value)
+    return value
 
 
 def brief(obj) -> str:

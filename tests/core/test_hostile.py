@@ -28,7 +28,7 @@ MAX_PEAK_MB = 400
 #: What each refusal must say (a regular expression searched in the message).
 EXPECT = {
     "deep_tuple_key": "nested more than 32 deep", "deep_tuple_value": "nested more than 32 deep",
-    "colliding_int_keys": "dict keys and set members must be strings",
+    "colliding_int_keys": "dict keys and set members must be strings or small ints",
     "shared_lists": "v_template: expected an array, got list",
     "shared_lists_50_deep": "nested more than 32 deep", "self_list": "inside itself",
     "memo_index_bomb": "memo index 2147483647 after 0", "memo_text_index": "memo index 9+ after",

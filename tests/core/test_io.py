@@ -345,7 +345,9 @@ def test_one_byte_budget_for_all_arrays_of_a_file():
     (b"\x80\x02(0N.", True),            # POP right after MARK drops the mark, as CPython does
     (b"\x80\x02N(\x85.", False),       # TUPLE1 reaching below a mark
     (b"\x80\x02}(U\x01aNu.", True),     # SETITEMS with a string key
-    (b"\x80\x02}(K\x01Nu.", False),     # an int key
+    (b"\x80\x02}(K\x01Nu.", True),      # a small int key
+    (b"\x80\x02}(\x8a\x09" + bytes(8) + b"\x01Nu.", False),  # 2^64: its hash is not itself
+    (b"\x80\x02}(G" + bytes(8) + b"Nu.", False),  # a float key
 ])
 def test_opcode_scan(body, ok):
     if ok:

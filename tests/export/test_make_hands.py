@@ -163,8 +163,6 @@ def _bad_poses(tmp_path, kind):
         frames = MAX_FRAMES + 1
         arrays.update(hand_pose=np.zeros((frames, 45)), global_orient=np.zeros((frames, 3)),
                       transl=np.zeros((frames, 3)))
-    elif kind == "two_hands":
-        arrays = {f"{s}_{k}": v for s in ("right", "left") for k, v in arrays.items()}
     if kind == "garbage":
         p.write_bytes(b"not an npz file")
     elif kind in ("truncated", "npy", "no_suffix"):
@@ -211,7 +209,6 @@ BAD_INPUTS = {
     "poses npy": (lambda t: ["--poses", _bad_poses(t, "npy")], r"--poses: .*not a readable"),
     "poses member without .npy": (lambda t: ["--poses", _bad_poses(t, "no_suffix")],
                                   r"member 'betas' is not a \.npy array"),
-    "poses two hands": (lambda t: ["--poses", _bad_poses(t, "two_hands")], r"holds two hands"),
     "poses over the frame limit": (lambda t: ["--poses", _bad_poses(t, "too_many_frames")],
                                    rf"{MAX_FRAMES + 1} frames, more than the limit of "
                                    rf"{MAX_FRAMES} \(raise it with --max-frames\)"),
@@ -266,6 +263,10 @@ def test_a_left_hand_poses_file_gives_the_mirrored_right_motion(tmp_path, monkey
     np.testing.assert_array_equal(motion.hand_pose, mc.mirror_pose(m.hand_pose))
     np.testing.assert_array_equal(motion.global_orient, mc.mirror_pose(m.global_orient))
     np.testing.assert_array_equal(motion.transl, mc.mirror_points(m.transl))
+    right = mc.HandParams(m.betas, m.hand_pose[::-1], m.global_orient, m.transl)
+    path = mc.write_params_file(tmp_path / "two.npz", {"right": right, "left": left})
+    _, motion = script.load_poses(path)  # of two hands, the right one
+    np.testing.assert_array_equal(motion.hand_pose, m.hand_pose[::-1])
 
 
 def test_help_lists_the_public_arguments(tmp_path):
