@@ -88,9 +88,10 @@ class _Storage(Deferred):
             raise ModelFormatError("torch storage: expected exactly one storage")
         count = int.from_bytes(f.read(8), "little")
         nbytes = count * ref.dtype.itemsize
-        if count != ref.numel or len(data) - f.tell() < nbytes:
-            raise ModelFormatError(f"torch storage: {ref.numel} elements declared, "
-                                   f"{(len(data) - f.tell()) // ref.dtype.itemsize} present")
+        present = (len(data) - f.tell()) // ref.dtype.itemsize
+        if count != ref.numel or present < count:
+            raise ModelFormatError(f"torch storage: {count} elements counted, {ref.numel} "
+                                   f"declared, {present} present")
         resolver.budget.charge(nbytes, "a torch storage")
         return np.frombuffer(data, ref.dtype, count, f.tell())
 

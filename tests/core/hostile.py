@@ -582,3 +582,53 @@ def params_truncated() -> bytes:
 PARAMS = {f.__name__: f for f in (
     params_bomb_needed, params_bomb_lying_size, params_member_without_suffix, params_object,
     params_truncated, npz_not_zip, npz_many_entries)}
+
+
+# ---------------------------------------------------------------- hostile torch pickles
+def torch_pickle(tensors: list[tuple[tuple, tuple]], flat: np.ndarray,
+                 storage_bytes: bytes | None = None) -> bytes:
+    """A pickle of tensors as torch writes them (``torchpickle``), all on one storage holding
+    ``flat``: each ``(size, stride)`` as given, however it fits the storage."""
+    import collections
+    import pickle
+
+    import torchpickle
+
+    with torchpickle._fake_torch() as mods:
+        storage = torchpickle._Storage(storage_bytes or torchpickle._legacy_storage(mods, flat))
+        marks = [object() for _ in tensors]
+
+        class _P(pickle.Pickler):
+            def reducer_override(self, o):
+                for m, (size, stride) in zip(marks, tensors):
+                    if o is m:
+                        return (mods["torch._utils"]._rebuild_tensor_v2,
+                                (storage, 0, size, stride, False, collections.OrderedDict()))
+                if isinstance(o, torchpickle._Storage):
+                    return (mods["torch.storage"]._load_from_bytes, (o.data,))
+                return NotImplemented
+
+        f = io.BytesIO()
+        _P(f, protocol=4).dump({"t": marks})
+        return f.getvalue()
+
+
+def torch_stride_zero() -> bytes:  # one float of storage seen as 2^30 floats: 4 GiB
+    return torch_pickle([((1 << 30,), (0,))], np.zeros(1, np.float32))
+
+
+def torch_one_storage_40_tensors() -> bytes:  # a 4 MiB storage copied into 40 tensors
+    return torch_pickle([((1 << 20,), (1,))] * 40, np.zeros(1 << 20, np.float32))
+
+
+def torch_storage_declares_more() -> bytes:  # 2^28 elements declared, 4 present
+    import torchpickle
+
+    with torchpickle._fake_torch() as mods:
+        good = torchpickle._legacy_storage(mods, np.zeros(4, np.float32))
+    lying = good.replace(b"\x04\x00\x00\x00\x00\x00\x00\x00", (1 << 28).to_bytes(8, "little"))
+    return torch_pickle([((4,), (1,))], np.zeros(4, np.float32), lying)
+
+
+TORCH = {f.__name__: f for f in (torch_stride_zero, torch_one_storage_40_tensors,
+                                 torch_storage_declares_more)}

@@ -2,7 +2,7 @@
 1 GiB address-space limit, so that a crash, hang or memory blow-up is seen and isolated.
 
 The server imports mano_core once and reads JSON requests, one per line, on stdin:
-``{"loader": "load" | "params" | "safe_load", "path": ...}`` reads one file;
+``{"loader": "load" | "params" | "safe_load" | "torch", "path": ...}`` reads one file;
 ``{"mutate": seed, "count": n, "dir": ...}`` reads n mutants of the seed files (``mutate.py``).
 For each it forks a child, waits at most ``TIMEOUT`` seconds and prints one JSON line:
 the child's report, or ``{"error": "died", "status": ...}`` when it crashed or timed out.
@@ -54,10 +54,13 @@ def _peak_mb() -> float:
 
 def _read(loader: str, path: str) -> dict:
     import mano_core as mc
+    from mano_core.formats.dataset_files import read_pickle
     from mano_core.formats.safe_pickle import safe_load
+    from mano_core.formats.torch_pickle import TORCH_GLOBALS
 
     read = {"load": mc.load, "params": mc.read_params_file,
-            "safe_load": lambda p: safe_load(Path(p).read_bytes())}[loader]
+            "safe_load": lambda p: safe_load(Path(p).read_bytes()),
+            "torch": lambda p: read_pickle(p, extra=TORCH_GLOBALS)}[loader]
     t0 = time.perf_counter()
     try:
         read(path)
@@ -70,14 +73,19 @@ def _read(loader: str, path: str) -> dict:
 def _mutate(seed: int, count: int, folder: str) -> dict:
     import mano_core as mc
     import mutate
+    from mano_core.formats.dataset_files import read_pickle
+    from mano_core.formats.torch_pickle import TORCH_GLOBALS
+
+    readers = {"pkl": mc.load, "npz": mc.load, "params": mc.read_params_file,
+               "torch": lambda p: read_pickle(p, extra=TORCH_GLOBALS)}
 
     failures, slowest, loaded, reasons = [], 0.0, 0, set()
     for i, (kind, data) in enumerate(mutate.mutants(seed, count)):
-        path = Path(folder) / f"mutant.{'pkl' if kind == 'pkl' else 'npz'}"
+        path = Path(folder) / f"mutant.{'npz' if kind in ('npz', 'params') else 'pkl'}"
         path.write_bytes(data)
         t0 = time.perf_counter()
         try:
-            (mc.read_params_file if kind == "params" else mc.load)(path)
+            readers[kind](path)
             loaded += 1
         except mc.ModelFormatError as e:
             reasons.add(re.sub(r"[0-9]+", "N", str(e).replace(str(path), ""))[:40])

@@ -3,7 +3,8 @@
 ``seeds()`` are small valid files in every layout the loaders read: MANO's official layout as
 Python 2 wrote it (protocol 2 with chumpy and a sparse regressor; protocol 0 text), a chumpy
 ``Select``, our own ``.pkl`` and ``.npz``, Python 3 pickles of plain arrays (protocols 2-5), and
-parameter files of one and two hands. ``mutants(seed, count)`` yields ``(kind, bytes)``: each a
+parameter files of one and two hands, and a dataset's pickle of torch tensors, an int-keyed
+dict and an object array. ``mutants(seed, count)`` yields ``(kind, bytes)``: each a
 seed with 1-4 edits (bit flips, interesting integers, inserted, deleted, repeated or spliced
 bytes, truncation, swapped pickle opcodes), mostly near the structure (pickle opcodes, zip and
 .npy headers) rather than inside array data.
@@ -53,6 +54,12 @@ def seeds() -> tuple[tuple[str, bytes], ...]:
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         out.append(("params", buf.getvalue()))
+    import torchpickle  # a dataset's pickle of torch tensors, dict and object arrays
+
+    tensors = {"rh__pose_coeffs": torchpickle.Tensor(rng.normal(size=(1, 16, 4)).astype("f4")),
+               "tsl": torchpickle.Tensor(rng.normal(size=(2, 3)), offset=1), "frames": {3: 1},
+               "meta": np.array({"betas": np.zeros(10)}, dtype=object)}
+    out += [("torch", torchpickle.dumps(tensors, protocol=p)) for p in (2, 4)]
     return tuple(out)
 
 
@@ -60,7 +67,7 @@ def seeds() -> tuple[tuple[str, bytes], ...]:
 def _structure(index: int) -> tuple[int, ...]:
     """Offsets worth mutating in seed ``index``: pickle opcodes, zip and .npy headers."""
     kind, data = seeds()[index]
-    if kind == "pkl":
+    if kind in ("pkl", "torch"):
         return tuple(pos for _, _, pos in genops(data))
     offsets = []
     for sig in (b"PK\x03\x04", b"PK\x01\x02", b"PK\x05\x06", b"\x93NUMPY"):

@@ -68,11 +68,16 @@ EXPECT = {
     "params_bomb_needed": "'hand_pose' declares 1 GiB", "params_bomb_lying_size": "Bad CRC-32",
     "params_member_without_suffix": "'betas' is not a .npy array",
     "params_object": "'transl': dtype object", "params_truncated": "not a readable .npz",
+    "torch_stride_zero": r"torch tensor of size \(1073741824,\) needs 4 GiB, over",
+    "torch_one_storage_40_tensors": "torch tensor .* over the 128 MiB limit",
+    "torch_storage_declares_more": "268435456 elements counted, 4 declared, 4 present",
 }
 CASES = ([("load", ".pkl", n) for n in hostile.PICKLES]
          + [("load", ".npz", n) for n in hostile.NPZS]
-         + [("params", ".npz", n) for n in hostile.PARAMS])
-TABLES = {".pkl": hostile.PICKLES, "load.npz": hostile.NPZS, "params.npz": hostile.PARAMS}
+         + [("params", ".npz", n) for n in hostile.PARAMS]
+         + [("torch", ".pkl", n) for n in hostile.TORCH])
+TABLES = {"load.pkl": hostile.PICKLES, "load.npz": hostile.NPZS, "params.npz": hostile.PARAMS,
+          "torch.pkl": hostile.TORCH}
 
 
 def test_every_case_has_an_expected_message():
@@ -101,7 +106,7 @@ def results(tmp_path_factory, servers):
         server, cases = job
         out = {}
         for loader, ext, name in cases:
-            table = TABLES[ext if ext == ".pkl" else loader + ext]
+            table = TABLES[loader + ext]
             sentinel = tmp / f"{name}.ran"
             path = tmp / f"{loader}_{name}{ext}"
             path.write_bytes(hostile.build(table, name, str(sentinel)))

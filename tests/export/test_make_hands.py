@@ -250,7 +250,7 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, case):
     assert old.read_bytes() == b"previous export"
 
 
-def test_a_left_hand_poses_file_gives_the_mirrored_right_motion(tmp_path, monkeypatch):
+def test_poses_files_give_the_right_hand_motion(tmp_path, monkeypatch):
     spec = importlib.util.spec_from_file_location("make_hands_script", SCRIPT)
     script = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, spec.name, script)  # dataclasses look their module up

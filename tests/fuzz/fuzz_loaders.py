@@ -1,8 +1,9 @@
 """Coverage-guided fuzzing of the loaders with atheris (``make fuzz``; not part of ``make test``).
 
 Targets: ``pkl`` (``mano_core.load`` of a ``.pkl``: the opcode scan, the allow-list unpickler,
-the resolver and MANO's layout), ``npz`` (``mano_core.load`` of an ``.npz``) and ``params``
-(``mano_core.read_params_file``). Each runs in its own process for ``--seconds``, starting
+the resolver and MANO's layout), ``npz`` (``mano_core.load`` of an ``.npz``), ``params``
+(``mano_core.read_params_file``) and ``torch`` (a dataset's pickle of torch tensors and object
+arrays, ``dataset_files.read_pickle`` with the torch stand-ins). Each runs in its own process for ``--seconds``, starting
 from the seed files of ``tests/core/mutate.py``, under libFuzzer's ``-rss_limit_mb`` and
 ``-timeout`` (per input). Any exception but ModelFormatError, a crash, an input slower than the
 timeout or memory over the limit stops the run with status 1 and leaves the input in
@@ -23,7 +24,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "core"))
-SUFFIX = {"pkl": ".pkl", "npz": ".npz", "params": ".npz"}
+SUFFIX = {"pkl": ".pkl", "npz": ".npz", "params": ".npz", "torch": ".pkl"}
 RSS_LIMIT_MB = 1024  # libFuzzer's own process included (~150 MB)
 TIMEOUT_S = 10
 
@@ -34,10 +35,13 @@ def run_target(target: str, corpus: Path, crashes: Path, seconds: int) -> None:
 
     with atheris.instrument_imports():
         import mano_core as mc
+        from mano_core.formats.dataset_files import read_pickle
+        from mano_core.formats.torch_pickle import TORCH_GLOBALS
     warnings.simplefilter("ignore")
     path = Path(tempfile.mkdtemp(dir="/dev/shm" if os.path.isdir("/dev/shm") else None)) / (
         "input" + SUFFIX[target])
-    read = mc.read_params_file if target == "params" else mc.load
+    read = {"pkl": mc.load, "npz": mc.load, "params": mc.read_params_file,
+            "torch": lambda p: read_pickle(p, extra=TORCH_GLOBALS)}[target]
 
     def one_input(data: bytes) -> None:
         path.write_bytes(data)
@@ -55,7 +59,7 @@ def run_target(target: str, corpus: Path, crashes: Path, seconds: int) -> None:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seconds", type=int, default=90, help="per target")
-    p.add_argument("--targets", default="pkl,npz,params")
+    p.add_argument("--targets", default="pkl,npz,params,torch")
     p.add_argument("--out", default="fuzz-out", help="corpus and crashes")
     p.add_argument("--child", help=argparse.SUPPRESS)
     a = p.parse_args()
@@ -69,9 +73,8 @@ def main() -> int:
     for target in a.targets.split(","):
         corpus = out / f"corpus-{target}"
         corpus.mkdir(exist_ok=True)
-        kinds = {"pkl": ("pkl",), "npz": ("npz",), "params": ("params",)}[target]
         for i, (kind, data) in enumerate(mutate.seeds()):
-            if kind in kinds:
+            if kind == target:
                 (corpus / f"seed{i}").write_bytes(data)
         print(f"fuzz {target}: {a.seconds} s from {len(list(corpus.iterdir()))} inputs",
               flush=True)
