@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from ..errors import ModelFormatError
 
-__all__ = ["ALLOWED", "Record", "Deferred", "ArrayRecord", "DtypeRecord", "ScalarRecord", "ChumpyRecord",
-           "SparseRecord", "CsrRecord", "StandIn", "brief", "inert"]
+__all__ = ["ALLOWED", "Record", "Deferred", "ArrayRecord", "DtypeRecord", "ScalarRecord",
+           "ChumpyRecord", "SparseRecord", "CsrRecord", "StandIn", "brief", "inert"]
 
 
 class Record:

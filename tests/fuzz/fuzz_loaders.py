@@ -3,13 +3,13 @@
 Targets: ``pkl`` (``mano_core.load`` of a ``.pkl``: the opcode scan, the allow-list unpickler,
 the resolver and MANO's layout), ``npz`` (``mano_core.load`` of an ``.npz``), ``params``
 (``mano_core.read_params_file``) and ``torch`` (a dataset's pickle of torch tensors and object
-arrays, ``dataset_files.read_pickle`` with the torch stand-ins). Each runs in its own process for ``--seconds``, starting
-from the seed files of ``tests/core/mutate.py``, under libFuzzer's ``-rss_limit_mb`` and
-``-timeout`` (per input). Any exception but ModelFormatError, a crash, an input slower than the
+arrays, ``dataset_files.read_pickle`` with the torch stand-ins). Each runs in its own process
+for ``--seconds``, starting from the seed files of ``tests/core/mutate.py``, under libFuzzer's
+``-rss_limit_mb`` and ``-timeout`` (per input). Any exception but ModelFormatError, a crash, an input slower than the
 timeout or memory over the limit stops the run with status 1 and leaves the input in
 ``--out``/crashes. Usage::
 
-    python tests/fuzz/fuzz_loaders.py [--seconds 90] [--targets pkl,npz,params] [--out DIR]
+    python tests/fuzz/fuzz_loaders.py [--seconds 90] [--targets pkl,npz,params,torch] [--out DIR]
 """
 
 from __future__ import annotations
