@@ -100,9 +100,7 @@ def import_motion(context, filepath: str, profile: str = "canonical", target: st
             p, a = hands[side], arms[side]
             hand.set_betas(a, p.betas if p.betas.ndim == 1 else p.betas.mean(0))
             keyframes.keyframe_motion(a, p.hand_pose, p.global_orient, p.transl,
-                                      frame_start=frame_start)
-            if p.frames is not None:
-                _place_keys(a, frame_start + p.frames)
+                                      frame_start=frame_start, frames=p.frames)
             end = max(end, frame_start + (p.num_frames - 1 if p.frames is None
                                           else int(p.frames[-1])))
         scene.frame_start, scene.frame_end = frame_start, end
@@ -122,17 +120,6 @@ def import_motion(context, filepath: str, profile: str = "canonical", target: st
         scene.frame_set(saved_range[2])
         raise
     return [arms[s] for s in order], notes
-
-
-def _place_keys(arm, frames: np.ndarray) -> None:
-    """Move row t's keys of every F-curve to ``frames[t]`` (frames without data left out)."""
-    for fc in keyframes.action_fcurves(arm):
-        kp = fc.keyframe_points
-        co = np.empty(2 * len(kp), np.float32)
-        kp.foreach_get("co", co)
-        co[0::2] = frames[:len(kp)]
-        kp.foreach_set("co", co)
-        fc.update()
 
 
 class MANO_OT_import_motion(bpy.types.Operator):

@@ -55,8 +55,11 @@ def set_linear_keys(fc, frames: np.ndarray, values: np.ndarray) -> None:
     fc.update()
 
 
-def keyframe_motion(armature_obj, hand_pose, global_orient, transl, frame_start: int = 1):
-    """Key a MANO motion on a hand: frame ``frame_start + t`` gets parameters ``t``.
+def keyframe_motion(armature_obj, hand_pose, global_orient, transl, frame_start: int = 1,
+                    frames=None):
+    """Key a MANO motion on a hand: frame ``frame_start + t`` gets parameters ``t``, or
+    ``frame_start + frames[t]`` with ``frames`` (T,) increasing ints (source frames without data
+    left out; Blender interpolates across the gaps).
 
     hand_pose : (T, 45), global_orient : (T, 3), transl : (T, 3), in this hand's own MANO
     frame (mirror right-hand parameters for a left hand first: ``HandParams.mirrored``). Bone
@@ -78,7 +81,10 @@ def keyframe_motion(armature_obj, hand_pose, global_orient, transl, frame_start:
     signs = np.concatenate([np.ones((1, 16)), np.where(np.cumsum(flip, axis=0) % 2, -1.0, 1.0)])
     quats = quats * signs[..., None]
     loc = rig.transl_to_wrist_location(transl, rest[0])  # (T, 3)
-    frames = np.arange(frame_start, frame_start + t, dtype=float)
+    offsets = np.arange(t) if frames is None else np.asarray(frames)
+    if offsets.shape != (t,) or offsets.dtype.kind not in "iu" or np.any(np.diff(offsets) <= 0):
+        raise ValueError(f"frames: expected {t} increasing integers, got {offsets!r:.80}")
+    frames = frame_start + offsets.astype(float)
 
     ad = armature_obj.animation_data or armature_obj.animation_data_create()
     action = bpy.data.actions.new(f"{armature_obj.name}_motion")
@@ -95,6 +101,6 @@ def keyframe_motion(armature_obj, hand_pose, global_orient, transl, frame_start:
                 set_linear_keys(ensure_fcurve(action, armature_obj, path + ".location", i, name),
                                 frames, loc[:, i])
     scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = frame_start, frame_start + t - 1
+    scene.frame_start, scene.frame_end = frame_start, int(frames[-1])
     scene.frame_set(frame_start)
     return action

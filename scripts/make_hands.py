@@ -11,14 +11,14 @@ Arguments
 --hands SIDE     right | left | both (default both).
 --betas B*10     ten shape coefficients in [-10, 10] (default zeros, or the poses file's
                  betas; given with --poses they replace the file's betas, which is logged).
---poses FILE     .npz of one hand's MANO parameters (mano_core.read_params_file): betas
-                 (10,), hand_pose (T, 45), global_orient (T, 3), transl (T, 3), side (default
-                 right); they become Blender frames 1..T (in the files: frame k at time
-                 (k - 1) / fps, the first at 0), and the other hand performs the mirror image
-                 of the same motion; of a two-hand file the right hand is used.
+--poses FILE     canonical MANO parameters (mano_core.read_params_file): one hand (betas
+                 (10,), hand_pose (T, 45), global_orient (T, 3), transl (T, 3), side, default
+                 right) or two (the keys prefixed right_ and left_); they become Blender
+                 frames 1..T (in the files: frame k at time (k - 1) / fps, the first at 0).
+                 Each hand performs its own motion; a hand the file lacks performs the
+                 mirror image of the other's.
 --profile NAME   the convention of --poses (a dataset's or library's: see docs/conventions.md;
-                 read with mano_core.read_params); a left-only file is mirrored, and of a
-                 two-hand file the right hand is used.
+                 read with mano_core.read_params).
 --max-frames N   refuse --poses files of more than N frames (default 10000, ~2 min of export).
 --fps N          frame rate of the motion (default 24).
 --bake-shape     write the shaped hand (betas) as the rest mesh and skeleton in every format,
@@ -60,29 +60,17 @@ class InputError(Exception):
 
 
 @dataclass(frozen=True)
-class Motion:
-    """Right-hand MANO parameters of T frames (frames 1..T).
-
-    hand_pose : (T, 45), global_orient : (T, 3), transl : (T, 3) float, metres / radians.
-    """
-
-    hand_pose: object
-    global_orient: object
-    transl: object
-
-    @property
-    def num_frames(self) -> int:
-        return int(self.hand_pose.shape[0])
-
-
-@dataclass(frozen=True)
 class Plan:
-    """Validated inputs: what to build and where to write it."""
+    """Validated inputs: what to build and where to write it.
+
+    motions : ``{side: mano_core.HandParams}`` for every side built, with ``--betas`` applied,
+    or None without ``--poses``; betas : (10,) float, the shape of hands without a motion.
+    """
 
     model_path: str  # '' for the bundled hand
     sides: tuple[str, ...]
-    betas: object  # (10,) float
-    motion: Motion | None
+    betas: object
+    motions: dict | None
     formats: tuple[str, ...]
     out_dir: Path
     dense_weights: bool = False  # more than 4 skin influences per vertex
@@ -150,13 +138,11 @@ def _parse_betas(values: list[str]):
 
 
 def load_poses(path: str, max_frames: int = MAX_FRAMES, profile: str | None = None,
-               model=None) -> tuple["np.ndarray", Motion]:
+               model=None) -> dict:
     """Read and check a poses file with the bounded readers of mano_core (this project's
     parameter file, or a dataset's or library's with ``profile``: ``mano_core.read_params``):
-    betas (10,) and the right hand's :class:`Motion` of 1..max_frames frames (a left-only file
-    is mirrored; of two hands the right one is used)."""
-    import numpy as np
-
+    ``{side: HandParams}`` as the file holds them, 1..max_frames frames, betas (10,) or
+    (T, 10)."""
     import mano_core as mc
     from mano_core.naming import NUM_BETAS
     from mano_core.params import MAX_FRAMES as FILE_MAX_FRAMES
@@ -169,19 +155,34 @@ def load_poses(path: str, max_frames: int = MAX_FRAMES, profile: str | None = No
     except (OSError, ValueError, ImportError) as e:  # ModelFormatError names the problem
         raise InputError(f"--poses: {e}" if str(e).startswith(str(path)) else
                          f"--poses: {path}: {e}") from None
-    h = hands["right"] if "right" in hands else hands["left"].mirrored()
-    if len(hands) == 2:
-        log.info("--poses: two hands in the file; the left hand performs the right one's mirror "
-                 "(bpy.ops.mano.import_motion keys both motions)")
-    if profile:
-        log.info("--poses: %s profile, %d frames", profile, h.num_frames)
-    if h.num_frames > max_frames:
-        raise InputError(f"--poses: {path} holds {h.num_frames} frames, more than the limit of "
-                         f"{max_frames} (raise it with --max-frames)")
-    betas = h.betas if h.betas.ndim == 1 else h.betas.mean(0)
-    if betas.shape != (NUM_BETAS,):
-        raise InputError(f"--poses betas: expected shape ({NUM_BETAS},), got {betas.shape}")
-    return np.array(betas), Motion(h.hand_pose, h.global_orient, h.transl)
+    for side, h in hands.items():
+        log.info("--poses: %s hand, %d frames%s", side, h.num_frames,
+                 f" ({profile} profile)" if profile else "")
+        if h.num_frames > max_frames:
+            raise InputError(f"--poses: {path} holds {h.num_frames} frames, more than the limit "
+                             f"of {max_frames} (raise it with --max-frames)")
+        if h.betas.shape[-1] != NUM_BETAS:
+            raise InputError(f"--poses {side} betas: expected {NUM_BETAS} per frame, got shape "
+                             f"{h.betas.shape}")
+    return hands
+
+
+def plan_motions(hands: dict, sides, betas=None) -> dict:
+    """The motion of every side to build: the file's hand of that side, else the mirror image
+    of the other (``HandParams.mirrored``); ``betas`` (10,) replace the file's, and betas that
+    vary per frame become their mean (a rig has one shape)."""
+    from mano_core.naming import other_side
+
+    out = {}
+    for side in sides:
+        p = hands[side] if side in hands else hands[other_side(side)].mirrored()
+        if betas is not None:
+            p = p.replace(betas=betas)
+        elif p.betas.ndim == 2:
+            log.info("--poses: %s betas vary per frame; using their mean", side)
+            p = p.replace(betas=p.betas.mean(0))
+        out[side] = p
+    return out
 
 
 def validate(args: argparse.Namespace) -> Plan:
@@ -210,28 +211,29 @@ def validate(args: argparse.Namespace) -> Plan:
         model = mc.default_model("right")
     if model.num_betas != NUM_BETAS:
         raise InputError(f"--model: has {model.num_betas} shape components, need {NUM_BETAS}")
-    motion = None
-    betas = None
+    sides = ("right", "left") if args.hands == "both" else (args.hands,)
+    betas = None if args.betas is None else _parse_betas(args.betas)
+    motions = None
     if args.poses:
-        betas, motion = load_poses(args.poses, args.max_frames, args.profile, model)
-    if args.betas is not None:
-        if motion is not None:
+        hands = load_poses(args.poses, args.max_frames, args.profile, model)
+        if betas is not None:
             log.info("--betas replace the betas of the poses file")
-        betas = _parse_betas(args.betas)
+        motions = plan_motions(hands, sides, betas)
     if betas is None:
         betas = np.zeros(NUM_BETAS)
-    if np.abs(betas).max() > MAX_BETA:
-        raise InputError(f"betas: each must lie in [-{MAX_BETA:g}, {MAX_BETA:g}] (Blender's "
-                         f"shape-key slider limit), got {np.abs(betas).max():g}")
+    for what, b in [("betas", betas)] + [(f"--poses {s} betas", m.betas)
+                                         for s, m in (motions or {}).items()]:
+        if np.abs(b).max() > MAX_BETA:
+            raise InputError(f"{what}: each must lie in [-{MAX_BETA:g}, {MAX_BETA:g}] "
+                             f"(Blender's shape-key slider limit), got {np.abs(b).max():g}")
     try:
         out = check_output_dir(args.out)
     except OSError as e:  # a file on the way, or not writable
         raise InputError(f"--out: {e}") from None
     if not (np.isfinite(args.fps) and 1.0 <= args.fps <= 1000.0):
         raise InputError(f"--fps: expected a frame rate in 1..1000, got {args.fps:g}")
-    sides = ("right", "left") if args.hands == "both" else (args.hands,)
     dense = bool(np.max(np.count_nonzero(model.weights, axis=1)) > 4)
-    return Plan(str(Path(args.model).resolve()) if args.model else "", sides, betas, motion,
+    return Plan(str(Path(args.model).resolve()) if args.model else "", sides, betas, motions,
                 formats, out, dense, float(args.fps), args.bake_shape)
 
 
@@ -299,8 +301,6 @@ def _save_blend(path: Path) -> None:
 def run(plan: Plan, addon) -> int:
     import bpy
 
-    import mano_core as mc
-
     log.info("Blender %s, add-on %s (%.2f s)", bpy.app.version_string, addon.__name__,
              time.perf_counter() - _T0)
     _clear_scene()
@@ -308,21 +308,20 @@ def run(plan: Plan, addon) -> int:
     hands = {}
     for side in plan.sides:
         t = time.perf_counter()
-        res = bpy.ops.mano.add_hand(side=side.upper(), model_path=plan.model_path)
-        arm = bpy.context.view_layer.objects.active
-        if "FINISHED" not in res or not addon.hand.is_hand(arm):
-            raise RuntimeError(f"add_hand({side}) failed ({res})")
-        addon.hand.set_betas(arm, plan.betas)
-        if plan.motion is not None:
-            m = plan.motion
-            pose, orient, transl = m.hand_pose, m.global_orient, m.transl
-            if side == "left":  # the mirror image of the right hand's motion
-                pose, orient = mc.mirror_pose(pose), mc.mirror_pose(orient)
-                transl = mc.mirror_points(transl)
-            addon.keyframes.keyframe_motion(arm, pose, orient, transl, frame_start=1)
+        model, notes = addon.models.hand_model(side, plan.model_path)
+        for note in notes:
+            log.info("%s", note)
+        motion = None if plan.motions is None else plan.motions[side]
+        if motion is not None:
+            model = motion.model_for(model)  # a subject's own template, when the file has one
+        (arm,) = addon.builder.build_hands(bpy.context, [model])
+        addon.hand.set_betas(arm, plan.betas if motion is None else motion.betas)
+        if motion is not None:
+            addon.keyframes.keyframe_motion(arm, motion.hand_pose, motion.global_orient,
+                                            motion.transl, frame_start=1, frames=motion.frames)
         hands[side] = arm
         log.info("built %s (%.2f s)%s", arm.name, time.perf_counter() - t,
-                 f", keyed frames 1..{plan.motion.num_frames}" if plan.motion else "")
+                 f", keyed {motion.num_frames} frames" if motion is not None else "")
     all_influences = plan.dense_weights
     if all_influences and "glb" in plan.formats:
         log.info("model has more than 4 influences per vertex: glTF gets all of them "
@@ -363,8 +362,8 @@ def main(argv: list[str] | None = None) -> int:
     log.info("model %s, hands %s, betas %s, %s, formats %s -> %s",
              plan.model_path or "bundled", "+".join(plan.sides),
              "zeros" if not plan.betas.any() else "given",
-             f"{plan.motion.num_frames} frames at {plan.fps:g} fps" if plan.motion
-             else "rest pose", ",".join(plan.formats), plan.out_dir)
+             f"motion at {plan.fps:g} fps" if plan.motions else "rest pose",
+             ",".join(plan.formats), plan.out_dir)
     addon, registered = _enable_addon()
     try:
         return run(plan, addon)

@@ -131,7 +131,7 @@ def test_make_hands_takes_a_profile(tmp_path):
                         "--hands", "right", "--formats", "blend", "--out", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "h2o profile, 3 frames" in r.stderr + r.stdout and (out / "hands.blend").is_file()
+    assert "right hand, 3 frames (h2o profile)" in r.stderr + r.stdout and (out / "hands.blend").is_file()
     bad = subprocess.run([sys.executable, str(script), "--poses", str(folder), "--profile",
                           "nope", "--formats", "blend", "--out", str(tmp_path / "o2")],
                          capture_output=True, text=True, timeout=300)

@@ -250,7 +250,7 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, case):
     assert old.read_bytes() == b"previous export"
 
 
-def test_poses_files_give_the_right_hand_motion(tmp_path, monkeypatch):
+def test_each_hand_gets_its_own_motion_or_the_mirror_image(tmp_path, monkeypatch):
     spec = importlib.util.spec_from_file_location("make_hands_script", SCRIPT)
     script = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, spec.name, script)  # dataclasses look their module up
@@ -258,15 +258,41 @@ def test_poses_files_give_the_right_hand_motion(tmp_path, monkeypatch):
     assert script.MAX_FRAMES == MAX_FRAMES
     m = make_motion(frames=4, seed=3)
     left = mc.HandParams(m.betas, m.hand_pose, m.global_orient, m.transl, "left")
-    betas, motion = script.load_poses(mc.write_params_file(tmp_path / "left.npz", left))
-    np.testing.assert_array_equal(betas, m.betas)
-    np.testing.assert_array_equal(motion.hand_pose, mc.mirror_pose(m.hand_pose))
-    np.testing.assert_array_equal(motion.global_orient, mc.mirror_pose(m.global_orient))
-    np.testing.assert_array_equal(motion.transl, mc.mirror_points(m.transl))
-    right = mc.HandParams(m.betas, m.hand_pose[::-1], m.global_orient, m.transl)
-    path = mc.write_params_file(tmp_path / "two.npz", {"right": right, "left": left})
-    _, motion = script.load_poses(path)  # of two hands, the right one
-    np.testing.assert_array_equal(motion.hand_pose, m.hand_pose[::-1])
+    hands = script.load_poses(mc.write_params_file(tmp_path / "left.npz", left))
+    assert list(hands) == ["left"]
+    plan = script.plan_motions(hands, ("right", "left"))
+    np.testing.assert_array_equal(plan["left"].hand_pose, m.hand_pose)  # as in the file
+    np.testing.assert_array_equal(plan["right"].hand_pose, mc.mirror_pose(m.hand_pose))
+    np.testing.assert_array_equal(plan["right"].transl, mc.mirror_points(m.transl))
+    right = mc.HandParams(m.betas + 1, m.hand_pose[::-1], m.global_orient, m.transl)
+    two = script.load_poses(mc.write_params_file(tmp_path / "two.npz",
+                                                 {"right": right, "left": left}))
+    plan = script.plan_motions(two, ("right", "left"), betas=np.full(10, 0.5))
+    np.testing.assert_array_equal(plan["right"].hand_pose, m.hand_pose[::-1])
+    np.testing.assert_array_equal(plan["left"].hand_pose, m.hand_pose)
+    assert np.all(plan["right"].betas == 0.5) and np.all(plan["left"].betas == 0.5)
+
+
+@pytest.mark.blender
+def test_two_hand_poses_file(blender, tmp_path):
+    """A two-hand parameter file: each hand's files reproduce that hand's own parameters."""
+    rng = np.random.default_rng(17)
+    t = 3
+    hands = {side: mc.HandParams(rng.normal(size=10), rng.normal(scale=0.4, size=(t, 45)),
+                                 rng.normal(scale=0.5, size=(t, 3)),
+                                 rng.normal(scale=0.05, size=(t, 3)), side)
+             for side in SIDES}
+    path = mc.write_params_file(tmp_path / "two.npz", hands)
+    out = tmp_path / "out"
+    r, _ = run_script(["--poses", path, "--formats", "glb", "--out", out], tmp_path)
+    assert r.returncode == 0, r.stderr
+    for side, p in hands.items():
+        ref = mc.default_model(side).forward(p.betas, p.hand_pose, p.global_orient,
+                                             p.transl).vertices
+        a = GltfAsset(out / f"hand_{side}.glb")
+        err = max(np.abs(gltf_to_blender(a.evaluate(k / FPS)) - ref[k]).max() for k in range(t))
+        print(f"two-hand poses file, {side} glb: {err:.2e} m")
+        assert err <= TOL
 
 
 def test_help_lists_the_public_arguments(tmp_path):
