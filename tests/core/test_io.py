@@ -203,7 +203,9 @@ def test_corrupt_files(tmp_path):
     good = py2pickle.dumps(py2pickle.official_layout(m))
     cases = {
         "empty.pkl": (b"", "empty"),
-        "garbage.pkl": (os.urandom(64) + b"\x00garbage", "pickle|refusing"),
+        "garbage.pkl": (b"this is not a pickle, just text\n",
+                        "pickle opcode needs a mark, there is none \\(opcode TUPLE at byte 0\\)"),
+        "binary.pkl": (b"\x80\x02" + b"\xff" * 40, "unknown pickle opcode b'\\\\xff' at byte 2"),
         "truncated.pkl": (good[: len(good) // 2], "pickle"),
         "list.pkl": (pickle.dumps([1, 2, 3], protocol=2), "not a MANO model"),
         "nokeys.pkl": (pickle.dumps({"v_template": 1}, protocol=2), "missing"),
@@ -237,7 +239,8 @@ def test_wrong_shapes_in_file_name_the_field(tmp_path):
 def test_npz_with_object_arrays_refused(tmp_path):
     p = tmp_path / "evil.npz"
     np.savez(p, v_template=np.array([object()], dtype=object))
-    with pytest.raises(mc.ModelFormatError):
+    with pytest.raises(mc.ModelFormatError,
+                       match=r"member 'v_template': dtype object not allowed"):
         mc.load(p)
 
 
