@@ -309,10 +309,14 @@ def test_real_blender_binary(tmp_path):
     """``blender -b --python scripts/make_hands.py -- ...``: Blender 4.2+ builds the files;
     older Blender (Debian's 3.4) refuses with a clear message and writes nothing."""
     blender = shutil.which("blender")
-    v = subprocess.run([blender, "-b", "--version"], capture_output=True, text=True, timeout=120)
+    # a user's environment, not this process's: the bpy wheel sets OCIO (its own colour
+    # config), which an older Blender binary cannot load
+    env = {k: os.environ[k] for k in ("PATH", "HOME", "LANG", "TMPDIR") if k in os.environ}
+    env["BLENDER_USER_RESOURCES"] = str(tmp_path / "blender_user")
+    v = subprocess.run([blender, "-b", "--version"], capture_output=True, text=True, env=env,
+                       timeout=120)
     version = tuple(int(x) for x in re.search(r"Blender (\d+)\.(\d+)", v.stdout).groups())
     out = tmp_path / "out"
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "blender_user"))
     r = subprocess.run([blender, "-b", "--factory-startup", "--python", str(SCRIPT), "--",
                         "--hands", "right", "--formats", "glb", "--out", str(out)],
                        capture_output=True, text=True, env=env, timeout=300)
