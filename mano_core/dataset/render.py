@@ -5,7 +5,8 @@ mano_core`` never does. One :class:`RenderSession` per worker builds the hands o
 add-on's builder, then renders many samples by changing betas, pose, camera, lights and skin in
 place (no scene rebuild per image).
 
-- RGB: Cycles on the CPU, ``samples`` per pixel, denoised (OpenImageDenoise), "Standard" view
+- RGB: Cycles on the CPU, ``samples`` per pixel, denoised (OpenImageDenoise, fast prefilter
+  of its albedo and normal guides), "Standard" view
   transform, written by Blender as an 8-bit PNG (its bytes are stored as they are).
 - Depth: Cycles' depth pass (distance along the optical axis, metres); background 0.
 - Mask: the object-index pass, each hand mesh's ``pass_index`` set to 1 (right) or 2 (left).
@@ -151,6 +152,9 @@ class RenderSession:
         scene.cycles.use_adaptive_sampling = False
         scene.cycles.use_denoising = True
         scene.cycles.denoiser = "OPENIMAGEDENOISE"
+        # the ACCURATE prefilter of the albedo and normal passes took ~1 s of a 1.4 s image
+        # at 256^2 and 16 samples; FAST brings the whole image to ~0.4 s
+        scene.cycles.denoising_prefilter = "FAST"
         scene.cycles.max_bounces = 4
         r.resolution_x = r.resolution_y = self.res
         r.resolution_percentage = 100
