@@ -143,8 +143,10 @@ class Engine:
             return ws
         return _Workspace(self, b)
 
-    def run(self, pose, betas, orient, transl, b: int) -> tuple[np.ndarray, np.ndarray]:
-        """Posed vertices (b, V, 3) and joints (b, 16, 3), MANO order.
+    def run(self, pose, betas, orient, transl, b: int,
+            coordinate_major: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Posed vertices (b, V, 3), or (b, 3, V) with ``coordinate_major``, and joints
+        (b, 16, 3), MANO order.
 
         pose (45,) or (B, 45); betas (S,) or (B, S); orient, transl (3,) or (B, 3); each may be
         None (zeros) and any may have batch size 1. ``b`` is the common batch size. Raises
@@ -153,8 +155,9 @@ class Engine:
         if b == 1:
             w = self.workspace(1)
             self._load(w, pose, betas, orient, transl)
-            return self.evaluate(w, 1)
-        verts = np.empty((b, self.num_verts, 3), self.dtype)
+            return self.evaluate(w, 1, coordinate_major=coordinate_major)
+        shape = (b, 3, self.num_verts) if coordinate_major else (b, self.num_verts, 3)
+        verts = np.empty(shape, self.dtype)
         joints = np.empty((b, NUM_JOINTS, 3), self.dtype)
         for lo in range(0, b, _CHUNK):  # chunks keep every buffer in cache
             hi = min(lo + _CHUNK, b)
@@ -162,7 +165,7 @@ class Engine:
                     for x in (pose, betas, orient, transl)]
             w = self.workspace(hi - lo)
             self._load(w, *part)
-            self.evaluate(w, hi - lo, verts[lo:hi], joints[lo:hi])
+            self.evaluate(w, hi - lo, verts[lo:hi], joints[lo:hi], coordinate_major)
         return verts, joints
 
     def _load(self, w: "_Workspace", pose, betas, orient, transl) -> None:
@@ -190,10 +193,11 @@ class Engine:
         self._local = threading.local()
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, w: "_Workspace", b: int, verts=None, joints=None):
-        """Posed vertices (b, V, 3) and joints (b, 16, 3) of the inputs in ``w.buf``, b <= _CHUNK.
-
-        Writes into ``verts`` and ``joints`` when given, else returns new arrays.
+    def evaluate(self, w: "_Workspace", b: int, verts=None, joints=None,
+                 coordinate_major: bool = False):
+        """Posed vertices (b, V, 3) (or (b, 3, V)) and joints (b, 16, 3) of the inputs in
+        ``w.buf``, b <= _CHUNK. Writes into ``verts`` and ``joints`` when given, else returns
+        new arrays.
         """
         batched = b > 1
         # unit quaternions q = (cos h, sin(h) / h * aa / 2), h = |aa| / 2
@@ -224,7 +228,8 @@ class Engine:
         # skinning matrices A = G [I -J; 0 1], columns in the shifted order
         np.matmul(w.glob_top, w.unshift, out=w.skin_mats)
         if verts is None:
-            verts = np.empty((b, self.num_verts, 3), self.dtype)
+            shape = (b, 3, self.num_verts) if coordinate_major else (b, self.num_verts, 3)
+            verts = np.empty(shape, self.dtype)
         shifted = w.skin_mats.reshape(b, NUM_JOINTS, 12)[:, :, _SHIFT_COLS]
         if not batched:  # one hand: 2-D products into the kept buffers
             np.matmul(w.coeffs1, self.blend, out=w.vp1)  # posed rest mesh (3V,)
@@ -232,8 +237,11 @@ class Engine:
             np.matmul(shifted[0].T, self.weights_t, out=w.blended1)  # (12, V)
             np.einsum("dn,dn->n", w.blended_rot1, w.vp_rows[0], out=w.sum1)
             w.sum1 += w.blended_tr1
-            for c, row in enumerate(w.sum_rows1):  # per-coordinate copies into (V, 3)
-                verts[0, :, c] = row
+            if coordinate_major:
+                verts[0] = w.sum1.reshape(3, -1)
+            else:
+                for c, row in enumerate(w.sum_rows1):  # per-coordinate copies into (V, 3)
+                    verts[0, :, c] = row
             return verts, joints
         v, v3 = self.num_verts, 3 * self.num_verts
         ext = w.vp_ext
@@ -244,8 +252,11 @@ class Engine:
         np.einsum("bdn,bdn->bn", blended[:, :3], w.vp_rows, out=w.sum)
         w.sum += blended[:, 3]
         out3 = w.sum.reshape(b, 3, v)
-        for c in range(3):
-            verts[:, :, c] = out3[:, c]
+        if coordinate_major:
+            verts[...] = out3
+        else:
+            for c in range(3):
+                verts[:, :, c] = out3[:, c]
         return verts, joints
 
 

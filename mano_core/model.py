@@ -203,6 +203,8 @@ class HandModel:
         hand_pose: np.ndarray,
         global_orient: np.ndarray | None = None,
         transl: np.ndarray | None = None,
+        *,
+        coordinate_major: bool = False,
     ) -> ForwardOutput:
         """Pose the hand (smplx MANO semantics, ``use_pca=False, flat_hand_mean=True``).
 
@@ -210,6 +212,8 @@ class HandModel:
         hand_pose : (B, 45) or (45,), axis-angle of joints 1..15 (no mean pose added)
         global_orient : (B, 3) or (3,) or None, axis-angle about the wrist joint
         transl : (B, 3) or (3,) or None, added to every output point, metres
+        coordinate_major : vertices as (B, 3, V), the layout the engine computes (no copy into
+            (B, V, 3); reductions over vertices then run on contiguous rows)
 
         Inputs of batch size 1 or without a batch axis broadcast against the others.
         Returns vertices (B, V, 3) and joints (B, 16, 3); without any batch axis in the
@@ -229,14 +233,16 @@ class HandModel:
         else:
             bsz = batch_size([a for a in (pose, betas, orient, transl)
                               if a is not None and a.ndim == 2])
-        verts, joints = e.run(pose, betas, orient, transl, bsz)
+        verts, joints = e.run(pose, betas, orient, transl, bsz, coordinate_major)
         if transl is not None and not e.fold_transl:
             t = transl.reshape(-1, 1, 3)
-            verts += t
+            verts += t.transpose(0, 2, 1) if coordinate_major else t
             joints += t
         keypoints = None
         if self.tip_vertex_ids is not None:
-            keypoints = np.concatenate([joints, verts[:, self.tip_vertex_ids]], axis=1)
+            tips = (verts[:, :, self.tip_vertex_ids].transpose(0, 2, 1) if coordinate_major
+                    else verts[:, self.tip_vertex_ids])
+            keypoints = np.concatenate([joints, tips], axis=1)
         if single:
             verts, joints = verts[0], joints[0]
             keypoints = None if keypoints is None else keypoints[0]

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..naming import SIDES, SMPLX_TIP_VERTEX_IDS
+from ..quaternion import quat_from_matrix, quat_multiply, quat_to_axis_angle
 from . import sampling
 
 __all__ = ["HandLabels", "Labels", "LabelMaker", "project", "visibility", "BLOCK"]
@@ -73,14 +74,6 @@ def project(points: np.ndarray, K: np.ndarray) -> np.ndarray:
     return uvw[..., :2] / uvw[..., 2:3]
 
 
-def project_t(points_t: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Pixels (B, 2, N) of camera-frame points stored coordinate-major (B, 3, N)."""
-    z = points_t[:, 2:3]
-    f = np.stack([K[:, 0, 0], K[:, 1, 1]], 1)[..., None].astype(points_t.dtype)
-    c = K[:, :2, 2, None].astype(points_t.dtype)
-    return points_t[:, :2] / z * f + c
-
-
 def keypoint_model(model):
     """``model`` with fingertips: the model's own, else smplx's ids for MANO's 778 vertices."""
     if model.tip_vertex_ids is not None:
@@ -128,41 +121,59 @@ class LabelMaker:
         return _take(_concat(parts), len(indices))
 
     def _block(self, indices: np.ndarray) -> Labels:
+        """Labels of one group. Each hand is posed in camera axes at once (the camera's rotation
+        folded into its global orientation about the wrist), so its vertices are only shifted,
+        never rotated, on the way to the camera frame; the world-frame parameters are the
+        labels."""
         cfg = self.cfg
         normals, uniforms = sampling.random_blocks(self.seed, indices)
         to_cam = sampling.camera_directions(normals)
+        rot = sampling.camera_rotations(uniforms, to_cam)  # (B, 3, 3) world -> camera axes
+        q_cam = quat_from_matrix(rot)
         posed = {}
         for side in cfg.sides:
+            m = self._fast[side]
             draw = sampling.sample_hands(cfg, self.models[side], normals, uniforms,
                                          SIDES.index(side), self.poses.get(side))
-            orient = sampling.world_orientations(cfg, draw, to_cam)
-            out = self._fast[side].forward(draw.betas.astype(np.float32),
-                                           draw.hand_pose.astype(np.float32),
-                                           orient.astype(np.float32))
-            verts = np.ascontiguousarray(out.vertices.transpose(0, 2, 1))  # (B, 3, V) float32
+            q_world = sampling.world_orientations(cfg, draw, to_cam)
+            betas = draw.betas.astype(np.float32)
+            # R_cam (R (v - J0) + J0) = (R_cam R) (v - J0) + J0 + (R_cam J0 - J0)
+            j0 = m.rest_joints(betas)[:, 0].astype(np.float64)
+            out = m.forward(betas, draw.hand_pose.astype(np.float32),
+                            quat_to_axis_angle(quat_multiply(q_cam, q_world)).astype(np.float32),
+                            (np.einsum("bij,bj->bi", rot, j0) - j0).astype(np.float32),
+                            coordinate_major=True)
+            verts = out.vertices  # (B, 3, V) float32, camera axes, hand not yet placed
             lo, hi = verts.min(2).astype(np.float64), verts.max(2).astype(np.float64)
             centre = (lo + hi) / 2
             radius = np.linalg.norm(hi - lo, axis=1) / 2  # the box's sphere holds every vertex
-            posed[side] = (draw, orient, verts, out.keypoints.astype(np.float64), centre, radius)
+            posed[side] = (draw, quat_to_axis_angle(q_world), verts,
+                           out.keypoints.astype(np.float64), centre, radius)
         radii = np.stack([posed[s][5] for s in cfg.sides], 1)
-        scene = sampling.place_scene(cfg, uniforms, to_cam, radii)
-        rot, t = scene.extrinsics[:, :3, :3], scene.extrinsics[:, :3, 3]
+        scene = sampling.place_scene(cfg, uniforms, rot, radii)
+        t = scene.extrinsics[:, :3, 3]
+        f = scene.K[:, [0, 1], [0, 1]]
+        c = scene.K[:, :2, 2]
         res = cfg.resolution
         hands = {}
         for h, side in enumerate(cfg.sides):
             draw, orient, verts, kps, centre, _ = posed[side]
-            shift = scene.centres[:, h] - centre  # forward is linear in transl
-            kp_cam = (kps + shift[:, None]) @ rot.transpose(0, 2, 1) + t[:, None]
+            # world translation: the box centre (camera axes) moved to the scene's centre
+            shift = scene.centres[:, h] - np.einsum("bji,bj->bi", rot, centre)
+            off = np.einsum("bij,bj->bi", rot, shift) + t  # camera frame = camera axes + off
+            kp_cam = kps + off[:, None]
             kp_px = project(kp_cam, scene.K)
             inside = ((kp_cam[..., 2] > 0) & (kp_px >= 0).all(-1) & (kp_px < res).all(-1))
-            # vertices: world -> camera as one affine map per sample, in float32, (B, 3, V)
-            off = (np.einsum("bij,bj->bi", rot, shift) + t).astype(np.float32)
-            v_cam = rot.astype(np.float32) @ verts + off[..., None]
-            v_px = project_t(v_cam, scene.K)
-            box = np.concatenate([v_px.min(2), v_px.max(2)], 1).astype(np.float64)
+            o32 = off.astype(np.float32)
+            inv_z = 1.0 / (verts[:, 2] + o32[:, 2:3])  # (B, V)
+            u = (verts[:, 0] + o32[:, 0:1]) * inv_z
+            v = (verts[:, 1] + o32[:, 1:2]) * inv_z
+            box = np.stack([u.min(1), v.min(1), u.max(1), v.max(1)], 1).astype(np.float64)
+            box = box * np.tile(f, 2) + np.tile(c, 2)
             hands[side] = HandLabels(draw.betas, draw.hand_pose, orient, shift, kp_cam, kp_px,
                                      inside, box,
-                                     v_cam.transpose(0, 2, 1) if self.vertices else None)
+                                     (verts + o32[..., None]).transpose(0, 2, 1)
+                                     if self.vertices else None)
         return Labels(indices, scene.K, scene.extrinsics, hands, sampling.appearance(uniforms))
 
 

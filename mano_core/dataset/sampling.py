@@ -1,9 +1,11 @@
 """Sampling the hands, camera and appearance of synthetic samples (numpy only).
 
-Every sample draws its random numbers from its own stream: Philox keyed by the dataset seed,
-with the sample index in the counter. The numbers a sample uses sit at fixed places in two
-fixed-size blocks (normals and uniforms, with room for both hands), so sample ``i`` of seed
-``s`` is the same whether it is made in a batch, in another shard, or alone.
+Random numbers come from Philox keyed by the dataset seed, one stream per group of
+:data:`RNG_GROUP` consecutive samples (the group number in the counter), drawn for the whole
+group at once; a sample's numbers are its row in the group and sit at fixed places in two
+fixed-size blocks (normals and uniforms, with room for both hands). So sample ``i`` of seed ``s``
+is the same whether it is made in a batch, in another shard, or alone (alone, its group's
+numbers are drawn and its row kept).
 
 World frame: the MANO frame of the Blender scene (metres). Each hand's canonical parameters
 place it there; the scene centre is the origin. The camera is a pinhole camera (OpenCV axes:
@@ -24,7 +26,7 @@ from ..naming import NUM_BETAS, NUM_POSE, SIDES, check_side
 from ..quaternion import axis_angle_to_quat, quat_multiply, quat_to_axis_angle, quat_to_matrix
 
 __all__ = ["SamplingConfig", "SceneBatch", "random_blocks", "sample_hands", "place_scene",
-           "BUNDLED_PCA_STD", "PALM_NORMAL"]
+           "camera_rotations", "BUNDLED_PCA_STD", "PALM_NORMAL"]
 
 #: Standard deviation of the bundled hand's pose-PCA coefficients (its generator's poses,
 #: 20,000 samples), first 12 components. MANO files hold ``hands_coeffs``; pass their
@@ -94,25 +96,37 @@ class SamplingConfig:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
+#: Samples whose random numbers are drawn together from one Philox stream.
+RNG_GROUP = 64
+
+
 def random_blocks(seed: int, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each sample's own random numbers: normals (B, NUM_NORMALS), uniforms (B, NUM_UNIFORMS).
 
-    Sample ``i`` uses Philox with key ``seed`` and counter ``(0, i, 0, 0)``, whatever else is
-    drawn; the stream advances in the first counter word, far from any other sample's.
+    Sample ``i`` is row ``i % RNG_GROUP`` of its group ``g = i // RNG_GROUP``, whose numbers are
+    Philox with key ``seed`` and counter ``(0, g, 0, 0)``: first ``RNG_GROUP x NUM_NORMALS``
+    normals, then ``RNG_GROUP x NUM_UNIFORMS`` uniforms, whatever else is drawn; the stream
+    advances in the first counter word, far from any other group's.
     """
     if not 0 <= int(seed) < 2**63:
         raise ValueError(f"seed: expected 0 <= seed < 2**63, got {seed}")
+    indices = np.asarray(indices, dtype=np.int64)
+    if indices.size and indices.min() < 0:
+        raise ValueError(f"indices: must be >= 0, got {indices.min()}")
     bits = np.random.Philox(key=int(seed))
     gen = np.random.Generator(bits)
     state = bits.state
     normals = np.empty((len(indices), NUM_NORMALS))
     uniforms = np.empty((len(indices), NUM_UNIFORMS))
-    for row, i in enumerate(np.asarray(indices, dtype=np.int64)):
-        state["state"]["counter"] = np.array([0, i, 0, 0], dtype=np.uint64)
+    groups = indices // RNG_GROUP
+    for g in np.unique(groups):
+        state["state"]["counter"] = np.array([0, g, 0, 0], dtype=np.uint64)
         state["buffer_pos"], state["has_uint32"] = 4, 0
         bits.state = state
-        normals[row] = gen.standard_normal(NUM_NORMALS)
-        uniforms[row] = gen.random(NUM_UNIFORMS)
+        rows = np.flatnonzero(groups == g)
+        within = indices[rows] % RNG_GROUP
+        normals[rows] = gen.standard_normal((RNG_GROUP, NUM_NORMALS))[within]
+        uniforms[rows] = gen.random((RNG_GROUP, NUM_UNIFORMS))[within]
     return normals, uniforms
 
 
@@ -180,11 +194,25 @@ def camera_directions(normals: np.ndarray) -> np.ndarray:
 
 
 def world_orientations(cfg: SamplingConfig, draw: HandDraw, to_camera: np.ndarray) -> np.ndarray:
-    """Global orientations (B, 3) axis-angle in the world frame."""
+    """Global orientations (B, 4) unit quaternions (w, x, y, z) in the world frame."""
     q = draw.orient_q
     if cfg.orientation == "cone":  # carry the palm normal from -y to the camera direction
         q = quat_multiply(_align(PALM_NORMAL, to_camera), q)
-    return quat_to_axis_angle(q)
+    return q
+
+
+def camera_rotations(uniforms: np.ndarray, to_camera: np.ndarray) -> np.ndarray:
+    """World -> camera rotations (B, 3, 3), rows the camera's x, y, z axes in world coordinates
+    (OpenCV: z the optical axis, toward the scene), rolled about the axis at random. They do not
+    depend on where the hands are, so the hands can be posed in camera axes first."""
+    roll = 2 * np.pi * uniforms[:, _U_SCENE + 2]
+    z = -to_camera  # optical axis, camera -> scene
+    ref = np.where(np.abs(z[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    x0 = np.cross(ref, z)
+    x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
+    y0 = np.cross(z, x0)
+    c, s = np.cos(roll)[:, None], np.sin(roll)[:, None]
+    return np.stack([c * x0 + s * y0, -s * x0 + c * y0, z], 1)
 
 
 @dataclass(frozen=True)
@@ -200,20 +228,14 @@ class SceneBatch:
     extrinsics: np.ndarray
 
 
-def place_scene(cfg: SamplingConfig, uniforms: np.ndarray, to_camera: np.ndarray,
+def place_scene(cfg: SamplingConfig, uniforms: np.ndarray, rot: np.ndarray,
                 radii: np.ndarray) -> SceneBatch:
-    """Hand centres and camera of a batch. radii : (B, H) bounding-sphere radii of the hands."""
+    """Hand centres and camera of a batch. rot : (B, 3, 3) :func:`camera_rotations`;
+    radii : (B, H) bounding-sphere radii of the hands."""
     u = uniforms[:, _U_SCENE:_U_SCENE + 8]
     lerp = lambda r, t: r[0] + (r[1] - r[0]) * t  # noqa: E731
     fill, dist = lerp(cfg.fill, u[:, 0]), lerp(cfg.distance, u[:, 1])
-    roll = 2 * np.pi * u[:, 2]
-    z = -to_camera  # optical axis, camera -> scene
-    ref = np.where(np.abs(z[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    x0 = np.cross(ref, z)
-    x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
-    y0 = np.cross(z, x0)
-    c, s = np.cos(roll)[:, None], np.sin(roll)[:, None]
-    x, y = c * x0 + s * y0, -s * x0 + c * y0
+    x, y, z = rot[:, 0], rot[:, 1], rot[:, 2]
     b, h = radii.shape
     centres = np.zeros((b, h, 3))
     if h == 2:  # side by side in the image plane, a little apart in depth
@@ -229,7 +251,6 @@ def place_scene(cfg: SamplingConfig, uniforms: np.ndarray, to_camera: np.ndarray
     slack = (1.0 - fill) * reach / fill
     target = (x * ((u[:, 3] - 0.5) * slack)[:, None] + y * ((u[:, 4] - 0.5) * slack)[:, None])
     eye = target - z * dist[:, None]
-    rot = np.stack([x, y, z], 1)  # rows: camera axes in world coordinates
     ext = np.zeros((b, 4, 4))
     ext[:, :3, :3] = rot
     ext[:, :3, 3] = -np.einsum("bij,bj->bi", rot, eye)

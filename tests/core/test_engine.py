@@ -107,3 +107,19 @@ def test_no_shape_components_and_empty_batch(rng):
     _check_against_reference(m, p)
     out = m.forward(None, np.zeros((0, 45)))
     assert out.vertices.shape == (0, m.num_verts, 3) and out.joints.shape == (0, 16, 3)
+
+
+def test_coordinate_major_vertices(model, rng):
+    """``coordinate_major=True`` gives the same numbers as (B, 3, V), batched and single, with
+    translation added either way (weights off 1 take the add-after path)."""
+    for m in (model, model.replace(weights=np.asarray(model.weights) * (1 + 5e-6))):
+        for b in (None, 1, 70):
+            p = random_params(rng, 1 if b is None else b)
+            if b is None:
+                p = {k: v[0] for k, v in p.items()}
+            ref = m.forward(**p)
+            got = m.forward(**p, coordinate_major=True)
+            np.testing.assert_array_equal(np.swapaxes(got.vertices, -1, -2), ref.vertices)
+            np.testing.assert_array_equal(got.keypoints, ref.keypoints)
+            np.testing.assert_array_equal(got.joints, ref.joints)
+

@@ -11,7 +11,7 @@ import mano_core as mc
 from mano_core.dataset import labels, sampling
 
 pytestmark = pytest.mark.slow
-RES = 96
+RES = 160
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +93,9 @@ def test_keypoints_land_on_their_hand_and_on_the_depth(scene):
     tips, joints = np.array(tips_dz), np.concatenate(joints_dz)
     joints = joints[~np.isnan(joints)]
     assert len(tips) >= 8 and len(joints) >= 40
-    assert tips.max() < 0.004 and np.median(tips) < 0.002  # tips on the skin
+    # tips on the skin: a tip vertex sits on its finger's silhouette in most views, so the
+    # nearest depth of its 3x3 pixels (1.6 mm each here) is off by the fingertip's curvature
+    assert tips.max() < 0.005 and np.median(tips) < 0.002, np.round(tips * 1e3, 1)
     # a visible joint lies under the skin seen at its pixel (a few pixels graze a silhouette)
     assert (joints < 0.002).mean() > 0.9, np.round(joints * 1e3, 1)
     assert -0.015 < np.median(joints) < -0.003
