@@ -21,7 +21,7 @@ BLENDER_TIERS := tests/blender tests/export
 
 $(VENV)/.stamp: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev,dataset,profiles]'
+	$(VENV)/bin/pip install -qq 'numpy>=1.26,<2' 'bpy==5.0.1' -e '.[dev,dataset,profiles,scan]'
 	touch $@
 
 $(VENV_NP2)/.stamp: pyproject.toml
@@ -79,7 +79,7 @@ test: export MANO_HANDS_FULL_TEST = 1
 test: venv venv-np2 venv-torch node
 	$(VENV_NP2)/bin/python -m pytest -q tests/core
 	$(VENV_TORCH)/bin/python -m pytest -q tests/compat
-	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export tests/dataset
+	$(VENV)/bin/python -m pytest -q tests/core tests/blender tests/export tests/dataset tests/scan
 
 # The Blender and export tiers under every supported Blender: 4.2 LTS, 4.5 LTS, 5.0 (pinned)
 # and the newest wheel, which needs Python 3.13 (that row is skipped, saying so, without it).
@@ -109,6 +109,7 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_blender.py
 	$(VENV)/bin/python scripts/bench_export.py
 	$(VENV)/bin/python scripts/bench_dataset.py
+	$(VENV)/bin/python scripts/bench_scans.py
 	$(VENV)/bin/python scripts/bench_generator.py
 	$(VENV)/bin/python scripts/bench_keypoints.py
 

@@ -43,3 +43,20 @@ __all__ = [
     "read_params", "read_params_file", "save", "side_from_skeleton", "write_params_file",
     "__version__",
 ]
+
+#: Names of the scan tier (``mano_core.scan``, the ``scan`` extra), loaded on first use so that
+#: ``import mano_core`` needs numpy only.
+_SCAN_NAMES = frozenset({
+    "FitResult", "Registrations", "Scan", "closest_points", "fit_registrations", "fit_scan",
+    "mirror_augment", "mirror_scan", "mirror_scan_file", "read_scan", "scan_to_mesh",
+    "train_model", "write_scan",
+})
+
+
+def __getattr__(name: str):
+    if name in _SCAN_NAMES or name == "scan":
+        import importlib
+
+        scan = importlib.import_module(".scan", __name__)  # ImportError naming the extra
+        return scan if name == "scan" else getattr(scan, name)
+    raise AttributeError(f"module 'mano_core' has no attribute {name!r}")

@@ -217,6 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_dataset_parser(sub)
     from .cli_params import add_commands  # import-params, fit-keypoints
     add_commands(sub)
+    from .cli_scan import add_commands as add_scan_commands  # mirror-scan, s2m, fit
+    add_scan_commands(sub, model_args)
     return p
 
 
@@ -232,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_usage(sys.stderr)
         print(f"mano-hands: error: {one_line(e)}", file=sys.stderr)
         return 2
-    except (ModelFormatError, FileNotFoundError, ValueError, OSError) as e:
+    except (ModelFormatError, FileNotFoundError, ValueError, OSError, ImportError) as e:
         print(f"mano-hands: error: {one_line(e)}", file=sys.stderr)
         return 1
 
