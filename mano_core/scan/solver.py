@@ -321,4 +321,3 @@ def solve(hf: HandFit, s: State, terms: list, *, max_iter: int = 20, tol: float 
         if rel < tol:
             break
     return Solved(s, cost, it)
-
