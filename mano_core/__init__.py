@@ -23,29 +23,18 @@ from .weights import prune_weights
 __version__ = "0.1.0"
 
 
-def __getattr__(name: str):
-    """``read_dataset`` on first use (the ``dataset`` extra), so ``import mano_core`` stays numpy-only."""
-    if name == "read_dataset":
-        from .dataset._extra import require
-
-        require("pyarrow")
-        require("PIL")
-        from .dataset.reader import read_dataset
-
-        return read_dataset
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
 __all__ = [
     "AuditReport", "ConventionWarning", "DEFAULT_RIGHT_PATH", "FieldReport", "ForwardOutput",
     "HandModel", "HandParams", "KeypointFit", "M", "ModelFormatError", "OPENGL_TO_OPENCV",
     "SideWarning", "audit", "change_frame", "default_model", "fit_keypoints", "lbs", "load",
-    "mirror", "mirror_points", "mirror_pose", "naming", "prune_weights", "read_dataset",
+    "mirror", "mirror_points", "mirror_pose", "naming", "prune_weights",
     "read_params", "read_params_file", "save", "side_from_skeleton", "write_params_file",
     "__version__",
 ]
 
-#: Names of the scan tier (``mano_core.scan``, the ``scan`` extra), loaded on first use so that
-#: ``import mano_core`` needs numpy only.
+#: Names of the optional tiers, loaded on first use so that ``import mano_core`` needs numpy
+#: only: the scan tier (``mano_core.scan``, the ``scan`` extra) and the dataset reader (the
+#: ``dataset`` extra). Used without its extra, each raises an ImportError naming the extra.
 _SCAN_NAMES = frozenset({
     "FitResult", "Registrations", "Scan", "closest_points", "fit_registrations", "fit_scan",
     "mirror_augment", "mirror_scan", "mirror_scan_file", "read_scan", "scan_to_mesh",
@@ -54,9 +43,14 @@ _SCAN_NAMES = frozenset({
 
 
 def __getattr__(name: str):
-    if name in _SCAN_NAMES or name == "scan":
-        import importlib
+    import importlib
 
+    if name in _SCAN_NAMES or name == "scan":
         scan = importlib.import_module(".scan", __name__)  # ImportError naming the extra
         return scan if name == "scan" else getattr(scan, name)
-    raise AttributeError(f"module 'mano_core' has no attribute {name!r}")
+    if name == "read_dataset":
+        extra = importlib.import_module(".dataset._extra", __name__)
+        extra.require("pyarrow")
+        extra.require("PIL")
+        return importlib.import_module(".dataset.reader", __name__).read_dataset
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
