@@ -22,19 +22,10 @@ def float_array(name: str, x, shape: tuple | None = None, dtype=np.float64, *,
     Raises ``ValueError`` naming ``name`` for anything that is not real numbers of that shape:
     strings, objects, ragged lists, complex numbers, integers too large for ``dtype``.
     """
-    try:
-        a = np.asarray(x)
-        if a.dtype.kind not in "biuf":
-            what = "complex numbers" if a.dtype.kind == "c" else f"dtype {a.dtype}"
-            raise ValueError(f"{name}: expected real numbers, got {what}")
-        if dtype is None:
-            dtype = a.dtype if a.dtype.kind == "f" else np.float64
-        with np.errstate(over="raise", invalid="raise"):
-            a = a.astype(dtype, copy=False)
-    except (TypeError, ValueError, OverflowError, FloatingPointError) as e:
-        if str(e).startswith(f"{name}: "):
-            raise
-        raise ValueError(f"{name}: not a numeric array ({type(e).__name__}: {e})") from None
+    if isinstance(x, np.ndarray) and (x.dtype == dtype or (dtype is None and x.dtype.kind == "f")):
+        a = x  # already real numbers of the dtype asked for: nothing to convert (the hot path)
+    else:
+        a = _converted(name, x, dtype)
     if shape is not None:
         ok = a.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, a.shape))
         if not ok:
@@ -47,6 +38,23 @@ def float_array(name: str, x, shape: tuple | None = None, dtype=np.float64, *,
         raise ValueError(f"{name}: values must lie in [-{max_abs:g}, {max_abs:g}], "
                          f"got {float(np.abs(a).max()):g}")
     return a
+
+
+def _converted(name: str, x, dtype) -> np.ndarray:
+    """``x`` as a real array of ``dtype`` (None: keep a float dtype, else float64), or ValueError."""
+    try:
+        a = np.asarray(x)
+        if a.dtype.kind not in "biuf":
+            what = "complex numbers" if a.dtype.kind == "c" else f"dtype {a.dtype}"
+            raise ValueError(f"{name}: expected real numbers, got {what}")
+        if dtype is None:
+            dtype = a.dtype if a.dtype.kind == "f" else np.float64
+        with np.errstate(over="raise", invalid="raise"):
+            return a.astype(dtype, copy=False)
+    except (TypeError, ValueError, OverflowError, FloatingPointError) as e:
+        if str(e).startswith(f"{name}: "):
+            raise
+        raise ValueError(f"{name}: not a numeric array ({type(e).__name__}: {e})") from None
 
 
 def batched(name: str, x, width: int, dtype=np.float64, *,

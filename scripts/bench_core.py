@@ -40,7 +40,8 @@ def mano_size_model(seed: int = 0) -> mc.HandModel:
         v_template=base.v_template[idx], shapedirs=base.shapedirs[idx],
         posedirs=base.posedirs[idx], J_regressor=reg / reg.sum(1, keepdims=True),
         weights=rng.dirichlet(np.full(16, 0.5), size=v),
-        faces=rng.integers(0, v, size=(1538, 3)), tip_vertex_ids=None,
+        faces=np.concatenate([(np.arange(v)[:, None] + [0, 1, 2]) % v,  # every vertex used
+                              rng.integers(0, v, size=(1538 - v, 3))]), tip_vertex_ids=None,
         name="random, MANO sizes")
 
 
