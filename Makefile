@@ -109,6 +109,7 @@ bench: venv
 	$(VENV)/bin/python scripts/bench_blender.py
 	$(VENV)/bin/python scripts/bench_export.py
 	$(VENV)/bin/python scripts/bench_dataset.py
+	$(VENV)/bin/python scripts/bench_dataset.py --mano-size --skip-renders
 	$(VENV)/bin/python scripts/bench_scans.py
 	$(VENV)/bin/python scripts/bench_generator.py
 	$(VENV)/bin/python scripts/bench_keypoints.py

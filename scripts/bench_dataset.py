@@ -122,17 +122,29 @@ def renders(args) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--model", default=None, help="model file (default: the bundled hand)")
+    ap.add_argument("--mano-size", action="store_true",
+                    help="a random model with MANO's sizes (778 vertices, dense weights; "
+                         "bench_core.py's), in place of --model")
     ap.add_argument("--mesh-n", type=int, default=200_000)
     ap.add_argument("--shard-size", type=int, default=10_000)
     ap.add_argument("--renders", type=int, default=8)
     ap.add_argument("--skip-renders", action="store_true")
     ap.add_argument("--tmp", default=None, help="folder for the temporary datasets")
     args = ap.parse_args(argv)
-    print(f"{os.cpu_count()} cores; model: {args.model or 'bundled hand'}; shared machine: "
-          "figures vary between runs")
-    mesh_only(args)
-    if not args.skip_renders:
-        renders(args)
+    with tempfile.TemporaryDirectory() as d:
+        if args.mano_size:
+            sys.path.insert(0, str(ROOT / "scripts"))
+            from bench_core import mano_size_model
+
+            import mano_core as mc
+
+            args.model = str(mc.save(mano_size_model(), Path(d) / "mano_size.npz"))
+        name = "random, MANO sizes" if args.mano_size else args.model or "bundled hand"
+        print(f"{os.cpu_count()} cores; model: {name}; figures vary between runs on a shared "
+              "machine")
+        mesh_only(args)
+        if not args.skip_renders:
+            renders(args)
     return 0
 
 
