@@ -8,7 +8,10 @@ The scan may lie in any rigid placement (a scanner's own frame). Without ``init`
    and the first 2 pose components, and the better one with 4, 8 and 16 components (few
    components first, so that the fingers find their parts of the scan; a full pose space
    from the start lets one finger settle into another's points);
-2. refinement: the requested pose space and shape on ~3000 points with strong priors and the
+2. finger restarts (full pose space only, :mod:`.fingers`): each finger re-fitted alone from
+   flat, mean and fist curls, the rest of the hand held, keeping a restart that lowers the
+   cost (a finger that settled in a neighbour's points finds its own);
+3. refinement: the requested pose space and shape on ~3000 points with strong priors and the
    model-to-scan term, then with the given priors, then on every point.
 
 Every stage is Levenberg-Marquardt (:mod:`.solver`) on the scan-to-mesh distances, with the
@@ -20,9 +23,12 @@ points do not drag the fit.
 Priors (documented in the README): ``shape_prior |betas|^2`` and ``pose_prior |hand_pose -
 hands_mean|^2`` (radians), 1e-4 per unit by default and at least 1e-2 during the placement
 search, against a data term that is the mean squared distance in mm^2; and a wall
-``max(|beta_n| - 3, 0)^2`` (no hand is three standard deviations from the mean). A 0.5 mm noise
-scan has a data term of about 0.25 mm^2, so observed parts are fitted as if there were no
-prior; parts a scan misses stay at the mean shape and pose. From ``init`` the placement search
+``max(|beta_n| - 3, 0)^2`` (no hand is three standard deviations from the mean). While the
+basin is found (stage 2 and the strong-prior stage of 3), also a twist prior: 1 per rad^2 of
+each joint's rotation about its rest bone (finger joints hardly twist, and a scan barely sees
+a round phalanx turn about its axis); during the restarts the shape prior is 1. A 0.5 mm
+noise scan has a data term of about 0.25 mm^2, so observed parts are fitted as if there were
+no prior; parts a scan misses stay at the mean shape and pose. From ``init`` the placement search
 and the strong-prior stage are skipped.
 """
 
@@ -39,6 +45,7 @@ from ..model import HandModel
 from ..params import HandParams
 from ..quaternion import axis_angle_to_quat, quat_to_axis_angle
 from .distance import distance_stats, scan_to_mesh
+from .fingers import finger_restarts
 from .io import check_points
 from .solver import HandFit, ModelToScanTerm, ScanTerm, State, solve
 
@@ -52,8 +59,12 @@ REFINE_POINTS = 3000
 STRONG_PRIOR = 1e-2
 M2S_WEIGHT = 1.0
 COARSE_COMPONENTS = (2, 4, 8, 16)
-FINAL_ITERATIONS = 6  # on every point, after converging on the subsample
+REFINE_ITERATIONS = 60  # with the given priors, on the subsample
+FINAL_ITERATIONS = 20  # on every point, after converging on the subsample
 PLACEMENTS_KEPT = 4
+CURLS = (0.0, 1.0, 2.0)  # finger restarts: multiples of hands_mean (flat, mean, fist)
+RESTART_SHAPE_PRIOR = 1.0  # the shape stays put while fingers restart
+TWIST_PRIOR = 1.0  # per rad^2 of a joint's twist about its bone, while finding the basin
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,9 +129,13 @@ def fit_scan(model: HandModel, points, *, n_components: int | None = None,
     s2m = ScanTerm(sub, final.faces)
     m2s = ModelToScanTerm(sub, model.num_verts, weight=M2S_WEIGHT)
     # from a rough placement, strong priors and model-to-scan first; from init, straight on
-    stages = [(final, [s2m], 30, 1e-7)]
+    stages = [(final, [s2m], REFINE_ITERATIONS, 1e-7)]
     if init is None:
         stages.insert(0, (_strong(final), [s2m, m2s], 15, 1e-4))
+    if init is None and final.k is None:  # fingers in other fingers' points: restart them
+        state, n = finger_restarts(final.with_priors(RESTART_SHAPE_PRIOR, STRONG_PRIOR,
+                                                     TWIST_PRIOR), state, sub, CURLS)
+        iters += n
     for hf, terms, max_iter, tol in stages:
         sol = solve(hf, state, terms, max_iter=max_iter, tol=tol)
         state, iters = sol.state, iters + sol.iterations
@@ -140,7 +155,8 @@ def fit_scan(model: HandModel, points, *, n_components: int | None = None,
 
 def _strong(hf: HandFit) -> HandFit:
     """The priors of the early stages: at least ``STRONG_PRIOR``, to find the right basin."""
-    return hf.with_priors(max(hf.shape_w, STRONG_PRIOR), max(hf.pose_w, STRONG_PRIOR))
+    return hf.with_priors(max(hf.shape_w, STRONG_PRIOR), max(hf.pose_w, STRONG_PRIOR),
+                          TWIST_PRIOR)
 
 
 def _init_params(init, model: HandModel):

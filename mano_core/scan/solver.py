@@ -11,11 +11,12 @@ centre of the model's mean-pose mesh), updated as ``R <- exp(w) R``. Vertex Jaco
   coefficients or the 45 axis-angle numbers), so each column is one perturbed pose.
 
 Least-squares terms (:class:`ScanTerm` scan-to-mesh, :class:`ModelToScanTerm` model-to-scan,
-:class:`VertexTerm` known vertex targets) turn these into residual rows; :func:`solve` runs damped Gauss-Newton on their sum
-plus the priors of :class:`HandFit`.
+:class:`VertexTerm` known vertex targets) turn these into residual rows; :func:`solve` runs
+damped Gauss-Newton on their sum plus the priors of :class:`HandFit`.
 
 Cost, in units of squared millimetres: ``mean_i rho(d_i) / (1 mm)^2 + shape_prior |betas|^2
-+ pose_prior |hand_pose - hands_mean|^2`` (radians), ``rho`` Huber's function.
++ pose_prior |hand_pose - hands_mean|^2 + twist_prior sum_i (hand_pose_i . bone_i)^2``
+(radians), ``rho`` Huber's function.
 """
 
 from __future__ import annotations
@@ -53,8 +54,10 @@ class HandFit:
     """A model with a pose space (full 45-D or its first k PCA components) and priors.
 
     model : HandModel (evaluated in float64); n_components : None for the full pose space,
-    else 0..45 (0: the pose stays ``hands_mean``, a rigid fit); shape : fit the betas (else they stay as given); shape_prior, pose_prior :
-    weights of ``|betas|^2`` and ``|hand_pose - hands_mean|^2`` against the data term (mm^2).
+    else 0..45 (0: the pose stays ``hands_mean``, a rigid fit); shape : fit the betas (else
+    they stay as given); shape_prior, pose_prior : weights of ``|betas|^2`` and ``|hand_pose -
+    hands_mean|^2`` against the data term (mm^2); the twist prior is 0 unless set by
+    :meth:`with_priors`.
     """
 
     def __init__(self, model: HandModel, n_components: int | None, shape: bool,
@@ -74,17 +77,21 @@ class HandFit:
         else:
             self.model32, self.center = _models
         self.shape_w, self.pose_w = float(shape_prior), float(pose_prior)
+        self.twist_w = 0.0
         self.faces = np.ascontiguousarray(m.faces, dtype=np.int64)
+        self.bones = bone_directions(m)
 
     def space(self, n_components: int | None, shape: bool) -> "HandFit":
         """Another pose space (and shape on or off) of the same model and priors."""
         return HandFit(self.model, n_components, shape, self.shape_w, self.pose_w,
                        _models=(self.model32, self.center))
 
-    def with_priors(self, shape_prior: float, pose_prior: float) -> "HandFit":
-        """The same pose space with other prior weights."""
+    def with_priors(self, shape_prior: float, pose_prior: float,
+                    twist_prior: float = 0.0) -> "HandFit":
+        """The same pose space with other prior weights (``twist_prior``: see :meth:`prior`)."""
         other = copy.copy(self)
         other.shape_w, other.pose_w = float(shape_prior), float(pose_prior)
+        other.twist_w = float(twist_prior)
         return other
 
     # ------------------------------------------------------------------ parameters
@@ -162,7 +169,8 @@ class HandFit:
 
     def prior(self, s: State) -> tuple[np.ndarray, np.ndarray]:
         """Prior residual rows and their Jacobian: ``sqrt(w) betas``, ``max(|betas| - 3, 0)``,
-        ``sqrt(w) (pose - mean)``."""
+        ``sqrt(w) (pose - mean)`` and, with a twist prior, ``sqrt(w) pose_i . bone_i`` (each
+        joint's rotation about its rest bone, :func:`bone_directions`)."""
         rows, jacs = [], []
         if self.ns:
             j = np.zeros((self.ns, self.nx))
@@ -179,7 +187,35 @@ class HandFit:
         j[:, 6 + self.ns:] = np.sqrt(self.pose_w) * self.basis.T
         rows.append(np.sqrt(self.pose_w) * (self.pose(s.z) - self.model.hands_mean))
         jacs.append(j)
+        if self.twist_w:
+            tw = np.sqrt(self.twist_w)
+            # twist of joint i: its axis-angle along its rest bone
+            proj = np.einsum("pic,ic->pi", self.basis.reshape(self.np, -1, 3), self.bones)
+            j = np.zeros((len(self.bones), self.nx))
+            j[:, 6 + self.ns:] = tw * proj.T
+            rows.append(tw * np.einsum("ic,ic->i", self.pose(s.z).reshape(-1, 3), self.bones))
+            jacs.append(j)
         return np.concatenate(rows), np.concatenate(jacs)
+
+
+def huber(d: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """IRLS weights and Huber's ``rho`` of distances d (N,): ``d^2`` up to h, then linear."""
+    inside = d <= h
+    return (np.where(inside, 1.0, h / np.maximum(d, 1e-300)),
+            np.where(inside, d ** 2, 2 * h * d - h ** 2))
+
+
+def bone_directions(model: HandModel) -> np.ndarray:
+    """Unit rest-pose bone directions (15, 3) of joints 1..15: to the joint's child, or for a
+    joint without one (fingertips' joints) from its parent."""
+    j = model.rest_joints()
+    par = np.asarray(model.parents)
+    out = np.zeros((len(j) - 1, 3))
+    for i in range(1, len(j)):
+        kids = np.flatnonzero(par == i)
+        d = j[kids[0]] - j[i] if len(kids) == 1 else j[i] - j[par[i]]
+        out[i - 1] = d / np.linalg.norm(d)
+    return out
 
 
 class ScanTerm:
@@ -197,6 +233,7 @@ class ScanTerm:
         self.faces = faces
         self.scale = np.sqrt(weight / len(self.points)) / MM
         self.huber = huber
+        self.active = None
 
     def update(self, x: np.ndarray) -> float:
         """Closest points on the mesh with vertices ``x`` (V, 3); returns this term's cost."""
@@ -211,9 +248,7 @@ class ScanTerm:
         u = np.where(tiny[:, None], n, diff / np.where(tiny, 1.0, self.d)[:, None])
         self.u = u
         self.bary = np.clip(barycentric(cl.points, x[tri]), 0.0, 1.0)
-        self.w = np.where(self.d <= self.huber, 1.0, self.huber / np.maximum(self.d, 1e-300))
-        rho = np.where(self.d <= self.huber, self.d ** 2,
-                       2 * self.huber * self.d - self.huber ** 2)
+        self.w, rho = huber(self.d, self.huber)
         return float(self.scale ** 2 * rho.sum())
 
     def rows(self, jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -221,11 +256,13 @@ class ScanTerm:
         n = len(self.points)
         sw = self.scale * np.sqrt(self.w)
         tri = self.faces[self.fid]
+        if self.active is not None:  # rows of points whose distance does not move
+            sw = sw * self.active
         coef = -(self.bary[:, :, None] * self.u[:, None, :]) * sw[:, None, None]  # (N, 3, 3)
         cols = 3 * tri[:, :, None] + np.arange(3)
         s = scipy.sparse.csr_matrix((coef.ravel(), (np.repeat(np.arange(n), 9), cols.ravel())),
                                     shape=(n, jac.shape[0]))
-        return sw * self.d, s @ jac
+        return self.scale * np.sqrt(self.w) * self.d, s @ jac
 
 
 class VertexTerm:
@@ -268,8 +305,7 @@ class ModelToScanTerm(VertexTerm):
     def update(self, x: np.ndarray) -> float:
         d, idx = self.tree.query(x)
         self.e = x - self.points[idx]
-        self.w = np.where(d <= self.huber, 1.0, self.huber / np.maximum(d, 1e-300))
-        rho = np.where(d <= self.huber, d ** 2, 2 * self.huber * d - self.huber ** 2)
+        self.w, rho = huber(d, self.huber)
         return float(self.scale ** 2 * rho.sum())
 
 

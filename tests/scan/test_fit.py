@@ -7,13 +7,15 @@ import mano_core as mc
 from mano_core.scan import fit_scan, scan_to_mesh
 from mano_core.scan.benchmark import model_scan
 
-# Scans whose blind fits are checked (deterministic). Not every random scan converges to
-# 0.1 mm: six in ten of seeds 0..9 do, two stop within 0.2 mm (weakly observed twists of
-# round finger segments), two at 1.3 mm and one in a wrong placement (README, Fitting).
+# Scans whose fits are checked (deterministic). Blind fits of 10k-point scans reach 0.1 mm in
+# 29 of seeds 0..31; three stop in a wrong basin (README, Fitting).
 SEEDS = (1, 5)
+# 0 stopped at 0.22 mm (a twisted index finger) and 25 at 3.2 mm (a finger in a neighbour's
+# points) before the twist prior and the finger restarts.
+BLIND_SEEDS = SEEDS + (0, 25)
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", BLIND_SEEDS)
 def test_blind_fit_recovers_vertices(model, seed):
     params, verts, pts = model_scan(model, seed, n=4000)
     res = fit_scan(model, pts)
@@ -80,7 +82,8 @@ def test_not_a_hand_reports_large_error(model):
     d = rng.normal(size=(2000, 3))
     sphere = 0.05 * d / np.linalg.norm(d, axis=1, keepdims=True) + [0.3, 0.1, 0.0]
     res = fit_scan(model, sphere)
-    assert np.isfinite(res.s2m).all() and res.s2m.mean() > 3e-3
+    # a hand scan with 0.5 mm noise fits to about 0.4 mm mean; the sphere measured 2.3 mm
+    assert np.isfinite(res.s2m).all() and res.s2m.mean() > 1.5e-3 and res.s2m.max() > 1e-2
 
 
 @pytest.mark.parametrize("pts, match", [
