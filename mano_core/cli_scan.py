@@ -7,12 +7,14 @@ it these exit with status 1 and a message naming the extra.
 
 from __future__ import annotations
 
+import sys
+
 from pathlib import Path
 
 from .fileio import atomic_write
 
 # A fit whose mean distance is larger than this is probably not of a hand (or in wrong units).
-SUSPECT_MEAN_MM = 3.0
+SUSPECT_MEAN_MM = 2.0  # a hand scan with 0.5 mm noise fits to ~0.4 mm; a 10 cm sphere to 2.3 mm
 
 
 def _stats_lines(distances) -> str:
@@ -70,7 +72,8 @@ def cmd_fit(a) -> int:
     print(_stats_lines(res.s2m))
     if res.stats()["mean"] * 1e3 > SUSPECT_MEAN_MM:
         print(f"mano-hands: warning: mean s2m above {SUSPECT_MEAN_MM} mm: the scan may not "
-              f"be a {model.side} hand, or its units are not {a.units!r} (--units)")
+              f"be a {model.side} hand, or its units are not {a.units!r} (--units)",
+              file=sys.stderr)
     return 0
 
 

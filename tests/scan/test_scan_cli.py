@@ -53,6 +53,18 @@ def test_fit_writes_the_canonical_params_file(files, model):
     assert np.allclose(read_scan(d / "posed.obj").points, fitted.vertices[0], atol=1e-8)
 
 
+def test_fit_warns_when_the_scan_is_not_a_hand(files, model):
+    d, _, _, pts = files
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(2000, 3))
+    write_scan(d / "sphere.xyz", Scan(0.05 * u / np.linalg.norm(u, axis=1, keepdims=True)))
+    r = run("fit", "default", d / "sphere.xyz", "--out", d / "sphere.npz")
+    assert r.returncode == 0, r.stderr
+    assert "warning: mean s2m above 2.0 mm: the scan may not be a right hand" in r.stderr
+    r = run("fit", "default", d / "scan.ply", "--units", "mm", "--out", d / "hand.npz")
+    assert r.returncode == 0 and "warning" not in r.stderr
+
+
 def test_mirror_scan_twice(files):
     d = files[0]
     assert run("mirror-scan", d / "scan.ply", d / "m.ply").returncode == 0
