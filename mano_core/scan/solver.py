@@ -32,6 +32,7 @@ from ..lbs import rodrigues
 from ..model import HandModel
 from ..naming import NUM_POSE
 from ..quaternion import quat_from_matrix, quat_to_axis_angle
+from ..rig import bone_frames
 from .distance import MeshDistance, barycentric
 
 MM = 1e-3  # the data term's length scale: residuals are counted in millimetres
@@ -206,16 +207,11 @@ def huber(d: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bone_directions(model: HandModel) -> np.ndarray:
-    """Unit rest-pose bone directions (15, 3) of joints 1..15: to the joint's child, or for a
-    joint without one (fingertips' joints) from its parent."""
-    j = model.rest_joints()
-    par = np.asarray(model.parents)
-    out = np.zeros((len(j) - 1, 3))
-    for i in range(1, len(j)):
-        kids = np.flatnonzero(par == i)
-        d = j[kids[0]] - j[i] if len(kids) == 1 else j[i] - j[par[i]]
-        out[i - 1] = d / np.linalg.norm(d)
-    return out
+    """Unit rest-pose bone directions (15, 3) of joints 1..15 (the y axes of
+    :func:`~mano_core.rig.bone_frames`: to the joint's child; a fingertip's joint continues
+    its parent's bone)."""
+    frames = bone_frames(model.rest_joints(), model.parents, model.side)
+    return frames.rest[1:, :, 1]
 
 
 class ScanTerm:
