@@ -17,11 +17,10 @@ lower the cost by leaving the scan) and the chain's priors.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy.spatial import cKDTree
 
 from .distance import MeshDistance
-from .solver import FD_STEP, MAX_TURN, HandFit, ModelToScanTerm, ScanTerm, State, huber, solve
+from .solver import FD_STEP, MAX_TURN, MM, HandFit, ModelToScanTerm, ScanTerm, State, huber, solve
 
 __all__ = ["ChainFit", "FloorScanTerm", "SubsetModelToScan", "chains", "finger_restarts"]
 
@@ -72,19 +71,12 @@ class ChainFit:
         return hf.vertices(s), jac
 
     def prior(self, s: State) -> tuple[np.ndarray, np.ndarray]:
-        """The pose prior and twist prior rows of the chain's joints."""
-        hf = self.hf
-        pw, tw = np.sqrt(hf.pose_w), np.sqrt(hf.twist_w)
-        rows = [pw * (s.z[self.idx] - hf.model.hands_mean[self.idx])]
-        jacs = [pw * np.eye(self.nx)]
-        if tw:
-            bones = hf.bones[self.joints - 1]  # (C, 3)
-            rows.append(tw * np.einsum("ic,ic->i", s.z[self.idx].reshape(-1, 3), bones))
-            j = np.zeros((len(self.joints), self.nx))
-            for i in range(len(self.joints)):
-                j[i, 3 * i:3 * i + 3] = tw * bones[i]
-            jacs.append(j)
-        return np.concatenate(rows), np.concatenate(jacs)
+        """The hf's prior rows that the chain's coordinates move, and their Jacobian in them
+        (the other rows are constant here)."""
+        r, j = self.hf.prior(s)
+        j = j[:, 6 + self.hf.ns + self.idx]
+        moved = np.any(j != 0, axis=1)
+        return r[moved], j[moved]
 
     def step(self, s: State, dx: np.ndarray) -> State:
         turn = np.abs(dx).max(initial=0.0)
@@ -134,20 +126,20 @@ class SubsetModelToScan(ModelToScanTerm):
 
 
 def finger_restarts(hf: HandFit, s: State, points: np.ndarray, scales, *, passes: int = 2,
-                    max_iter: int = 8, point_scale: float | None = None) -> tuple[State, int]:
+                    max_iter: int = 8) -> tuple[State, int]:
     """Restart each finger (farthest from the scan first) from each curl in ``scales``;
     keep those that lower the cost.
 
     hf : full-space HandFit (its priors are the restarts'); s : its state; points : (N, 3)
     float scan points; scales : curls, multiples of each chain's ``hands_mean``; passes :
-    rounds over all fingers (a round stops early once no finger changed); point_scale :
-    the weight of one point (default that of a scan-to-mesh term on ``points``).
+    rounds over all fingers (a round stops early once no finger changed); max_iter : per
+    restart. Each point weighs as in a scan-to-mesh term on ``points``.
     Returns the state and the iterations spent.
     """
     model = hf.model
     weights = np.asarray(model.weights)
     faces = hf.faces
-    scale = np.sqrt(1.0 / len(points)) / 1e-3 if point_scale is None else point_scale
+    scale = np.sqrt(1.0 / len(points)) / MM
     iters = 0
     tree = cKDTree(points)
     for _ in range(passes):
