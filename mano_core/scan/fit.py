@@ -59,8 +59,9 @@ REFINE_POINTS = 3000
 STRONG_PRIOR = 1e-2
 M2S_WEIGHT = 1.0
 COARSE_COMPONENTS = (2, 4, 8, 16)
-REFINE_ITERATIONS = 60  # with the given priors, on the subsample
+REFINE_ITERATIONS = 30  # with the given priors, on the subsample
 FINAL_ITERATIONS = 20  # on every point, after converging on the subsample
+FINAL_TOL = 1e-4  # relative; noisy scans creep on by less for many iterations
 PLACEMENTS_KEPT = 4
 CURLS = (0.0, 1.0, 2.0)  # finger restarts: multiples of hands_mean (flat, mean, fist)
 RESTART_SHAPE_PRIOR = 1.0  # the shape stays put while fingers restart
@@ -141,7 +142,7 @@ def fit_scan(model: HandModel, points, *, n_components: int | None = None,
         state, iters = sol.state, iters + sol.iterations
     if len(sub) < len(pts):
         sol = solve(final, state, [ScanTerm(pts, final.faces)], max_iter=FINAL_ITERATIONS,
-                    tol=1e-6)
+                    tol=FINAL_TOL)
         iters += sol.iterations
     betas, pose, orient, transl = final.params(sol.state)
     if final.k is None:  # the same rotations, each joint's angle in [0, pi]
