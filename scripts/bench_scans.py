@@ -16,6 +16,7 @@ Timings vary on a shared machine; run it on a quiet one.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import sys
 import time
 from pathlib import Path
@@ -101,12 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scans", type=int, default=10, help="scans fitted (default 10)")
     ap.add_argument("--points", type=int, default=10_000, help="points per scan")
     a = ap.parse_args(argv)
-    import igl
     import scipy
     import trimesh
 
     print(f"numpy {np.__version__}, scipy {scipy.__version__}, libigl "
-          f"{getattr(igl, '__version__', '?')}, trimesh {trimesh.__version__}")
+          f"{importlib.metadata.version('libigl')}, trimesh {trimesh.__version__}")
     bench_s2m()
     bench_fit(a.scans, a.points)
     return 0
