@@ -108,6 +108,10 @@ class FloorScanTerm(ScanTerm):
         self.w, rho = huber(self.d, self.huber)
         return float(self.scale ** 2 * rho.sum())
 
+    def rows(self, jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, j = super().rows(jac)
+        return r, j * self.active[:, None]  # points held by their floor do not move
+
 
 class SubsetModelToScan(ModelToScanTerm):
     """Model-to-scan of some vertices only: points (N, 3) float; sel (V,) bool, the vertices;

@@ -229,7 +229,6 @@ class ScanTerm:
         self.faces = faces
         self.scale = np.sqrt(weight / len(self.points)) / MM
         self.huber = huber
-        self.active = None
 
     def update(self, x: np.ndarray) -> float:
         """Closest points on the mesh with vertices ``x`` (V, 3); returns this term's cost."""
@@ -252,13 +251,11 @@ class ScanTerm:
         n = len(self.points)
         sw = self.scale * np.sqrt(self.w)
         tri = self.faces[self.fid]
-        if self.active is not None:  # rows of points whose distance does not move
-            sw = sw * self.active
         coef = -(self.bary[:, :, None] * self.u[:, None, :]) * sw[:, None, None]  # (N, 3, 3)
         cols = 3 * tri[:, :, None] + np.arange(3)
         s = scipy.sparse.csr_matrix((coef.ravel(), (np.repeat(np.arange(n), 9), cols.ravel())),
                                     shape=(n, jac.shape[0]))
-        return self.scale * np.sqrt(self.w) * self.d, s @ jac
+        return sw * self.d, s @ jac
 
 
 class VertexTerm:
